@@ -1,0 +1,188 @@
+"""The base every PSL task derives from: a ManiSkill `BaseEnv` with what Plan-Seq-Learn needs.
+
+- a Panda with a wrist camera (`panda_wristcam`) on ManiSkill's table scene;
+- two calibrated global RGB-D cameras (`global_left`, `global_right`) that together see the whole
+  workspace, since the paper uses two views to avoid occlusion, plus the human render camera;
+- a vocabulary from the text labels the paper's plans use to the actors/links they name, so a
+  planner can reject hallucinated regions and a segmenter can pick the right ids;
+- the task's description and reference plan (the paper's Appendix F, from `names.py`);
+- privileged truth (object poses, grasp state) for oracle scripts and simulator-truth checks.
+
+Nothing here knows about PSL itself: these are ordinary ManiSkill tasks.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+import sapien
+import torch
+from mani_skill.agents.robots import Panda
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils import sapien_utils
+from mani_skill.utils.scene_builder.table import TableSceneBuilder
+from mani_skill.utils.structs import Actor, Link
+from mani_skill.utils.structs.pose import Pose
+
+from .names import TaskSpec, spec
+
+Entity = Actor | Link
+
+
+class PSLTaskEnv(BaseEnv):
+    """A tabletop task with a Panda, a wrist camera and two global RGB-D cameras."""
+
+    SUPPORTED_ROBOTS: ClassVar[list[str]] = ["panda_wristcam", "panda"]
+    agent: Panda
+
+    # Where the global cameras look from; both aim at the workspace centre. Left/right are seen
+    # from the robot. Subclasses move them when their workspace differs.
+    global_camera_eyes: ClassVar[dict[str, tuple[float, float, float]]] = {
+        "global_left": (0.45, 0.6, 0.6),
+        "global_right": (0.45, -0.6, 0.6),
+    }
+    global_camera_target: ClassVar[tuple[float, float, float]] = (-0.05, 0.0, 0.05)
+    global_camera_size: ClassVar[int] = 128
+    global_camera_fov: ClassVar[float] = 1.0
+    robot_base: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
+    gripper_away_distance: ClassVar[float] = 0.07
+    """A place counts only once the TCP is this far (m) from the released object (robosuite)."""
+
+    def __init__(self, *args, robot_uids="panda_wristcam", robot_init_qpos_noise=0.02, **kwargs):
+        self.robot_init_qpos_noise = robot_init_qpos_noise
+        # The paper's policies act in end-effector space (robosuite's OSC delta pose).
+        kwargs.setdefault("control_mode", "pd_ee_delta_pose")
+        self._vocabulary: dict[str, list[Entity]] = {}
+        super().__init__(*args, robot_uids=robot_uids, **kwargs)
+
+    # ---------------------------------------------------------------- metadata
+    @property
+    def task_spec(self) -> TaskSpec:
+        return spec(self.spec_id())
+
+    @classmethod
+    def spec_id(cls) -> str:
+        """The registry id this class was registered under (looked up in the name table)."""
+        return cls._registered_id  # set by `register`
+
+    @property
+    def description(self) -> str:
+        return self.task_spec.description
+
+    @property
+    def reference_plan(self) -> list[tuple[str, str]]:
+        return list(self.task_spec.plan)
+
+    @property
+    def vocabulary(self) -> dict[str, list[Entity]]:
+        """Label → the actors/links it names, for every label in the scene."""
+        return self._vocabulary
+
+    def segmentation_ids(self, label: str) -> list[int]:
+        """Segmentation ids (ManiSkill `per_scene_id`) of everything a label names."""
+        try:
+            entities = self._vocabulary[label]
+        except KeyError:
+            raise KeyError(f"{label!r} is not in this scene; labels: {sorted(self._vocabulary)}"
+                           ) from None
+        return sorted({int(e.per_scene_id[0]) for e in entities})
+
+    def robot_segmentation_ids(self) -> list[int]:
+        return sorted(int(link.per_scene_id[0]) for link in self.agent.robot.links)
+
+    # ------------------------------------------------------------- privileged
+    def object_pose(self, label: str) -> Pose:
+        """Simulator pose of the first entity a label names (privileged truth)."""
+        return self._vocabulary[label][0].pose
+
+    def is_grasped(self, label: str) -> torch.Tensor:
+        return self.agent.is_grasping(self._vocabulary[label][0])
+
+    def gripper_away(self, actor: Actor) -> torch.Tensor:
+        """True where the robot has let go of `actor` and moved its TCP clear of it."""
+        far = torch.linalg.norm(self.agent.tcp_pose.p - actor.pose.p, dim=-1)
+        return ~self.agent.is_grasping(actor) & (far > self.gripper_away_distance)
+
+    # ---------------------------------------------------------------- scene
+    @property
+    def _default_sensor_configs(self):
+        size, fov = self.global_camera_size, self.global_camera_fov
+        return [
+            CameraConfig(uid, sapien_utils.look_at(eye, self.global_camera_target),
+                         size, size, fov, 0.01, 10)
+            for uid, eye in self.global_camera_eyes.items()
+        ]
+
+    @property
+    def _default_human_render_camera_configs(self):
+        pose = sapien_utils.look_at([0.6, 0.7, 0.6], [-0.1, 0.0, 0.1])
+        return CameraConfig("render_camera", pose, 512, 512, 1, 0.01, 100)
+
+    def _load_agent(self, options: dict):
+        super()._load_agent(options, sapien.Pose(p=list(self.robot_base)))
+
+    def _load_scene(self, options: dict):
+        self.table_scene = TableSceneBuilder(self, robot_init_qpos_noise=self.robot_init_qpos_noise)
+        self.table_scene.build()
+        self._vocabulary = self._load_objects()
+        missing = set(self.task_spec.labels) - set(self._vocabulary)
+        assert not missing, f"{type(self).__name__} builds no entity for labels {missing}"
+
+    def _load_objects(self) -> dict[str, list[Entity]]:
+        """Build the task's objects; return label → entities."""
+        raise NotImplementedError
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
+        with torch.device(self.device):
+            self.table_scene.initialize(env_idx)
+            self._initialize_objects(env_idx)
+
+    def _initialize_objects(self, env_idx: torch.Tensor):
+        raise NotImplementedError
+
+    def _get_obs_extra(self, info: dict):
+        obs = dict(tcp_pose=self.agent.tcp_pose.raw_pose)
+        if "state" in self.obs_mode:  # privileged object poses, for state-based agents only
+            for label, entities in sorted(self._vocabulary.items()):
+                obs[label.replace(" ", "_") + "_pose"] = entities[0].pose.raw_pose
+        return obs
+
+    # -------------------------------------------------------------- helpers
+    def _uniform(self, n: int, low, high) -> torch.Tensor:
+        low = torch.as_tensor(low, dtype=torch.float32)
+        high = torch.as_tensor(high, dtype=torch.float32)
+        return low + (high - low) * torch.rand((n, *low.shape))
+
+
+def register(env_id: str, max_episode_steps: int):
+    """`register_env` that also records the id on the class for the name table lookup."""
+    from mani_skill.utils.registration import register_env
+
+    def wrap(cls):
+        cls._registered_id = env_id
+        return register_env(env_id, max_episode_steps=max_episode_steps)(cls)
+
+    return wrap
+
+
+def yaw_quaternions(yaw: torch.Tensor) -> torch.Tensor:
+    """wxyz quaternions of rotations about +z."""
+    half = yaw / 2
+    zeros = torch.zeros_like(half)
+    return torch.stack([torch.cos(half), zeros, zeros, torch.sin(half)], dim=-1)
+
+
+def quaternion_yaw(q: torch.Tensor) -> torch.Tensor:
+    """Yaw (rotation about +z) of wxyz quaternions."""
+    w, x, y, z = q.unbind(-1)
+    return torch.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def render_material(rgba) -> sapien.render.RenderMaterial:
+    return sapien.render.RenderMaterial(base_color=list(rgba), roughness=0.5, metallic=0.0)
+
+
+def np_pose(p, yaw: float = 0.0) -> sapien.Pose:
+    return sapien.Pose(p=list(p), q=[np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])

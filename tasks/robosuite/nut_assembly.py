@@ -1,0 +1,230 @@
+"""Robosuite's NutAssembly family: square (gold) and round (silver) nuts onto their pegs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import sapien
+import torch
+from mani_skill.utils.structs import Actor
+from mani_skill.utils.structs.pose import Pose
+
+from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
+from .common import from_robosuite, staged_reach
+
+GOLD = (0.85, 0.65, 0.15, 1.0)
+SILVER = (0.72, 0.72, 0.76, 1.0)
+GOLD_PEG = (0.75, 0.55, 0.2, 1.0)
+SILVER_PEG = (0.55, 0.55, 0.6, 1.0)
+
+
+@dataclass(frozen=True)
+class NutGeometry:
+    """One nut and its peg, in robosuite's dimensions (metres, robosuite table frame)."""
+
+    label: str  # "gold nut" / "silver nut"
+    peg_label: str
+    shape: str  # "square" / "round"
+    color: tuple[float, float, float, float]
+    peg_color: tuple[float, float, float, float]
+    peg_xy: tuple[float, float]
+    spawn_x: tuple[float, float]
+    spawn_y: tuple[float, float]
+    handle_x: float  # handle box centre along the nut's +x
+    handle_half: tuple[float, float, float] = (0.025, 0.016, 0.01)
+    bar_half_width: float = 0.0105
+    thickness: float = 0.02
+
+    @property
+    def key(self) -> str:
+        return self.label.replace(" ", "_")
+
+
+SQUARE = NutGeometry("gold nut", "gold peg", "square", GOLD, GOLD_PEG, (0.23, 0.10),
+                     (-0.115, -0.11), (0.11, 0.225), handle_x=0.054)
+ROUND = NutGeometry("silver nut", "silver peg", "round", SILVER, SILVER_PEG, (0.23, -0.10),
+                    (-0.115, -0.11), (-0.225, -0.11), handle_x=0.06)
+
+
+class NutAssemblyBase(PSLTaskEnv):
+    """**Task Description:**
+    Robosuite's NutAssembly on ManiSkill: pick each nut up by its handle and drop it over its peg
+    (gold/square nut → gold/square peg, silver/round nut → silver/round peg).
+
+    **Randomizations:**
+    - each nut's xy in robosuite's spawn box on the robot's side of the pegs
+      (x ∈ [-0.115, -0.11], y ∈ [0.11, 0.225] square / [-0.225, -0.11] round, robosuite frame)
+    - each nut's yaw is uniform in [0, 2π)
+
+    **Success Conditions:**
+    - every nut is within 3 cm of its peg in x and y and lower than table + 5 cm (robosuite's
+      `on_peg`), and the gripper has let go of it and moved ≥ 7 cm away
+    """
+
+    nuts: ClassVar[tuple[NutGeometry, ...]] = (SQUARE, ROUND)
+    pegs: ClassVar[tuple[NutGeometry, ...]] = (SQUARE, ROUND)
+    square_ring_side: ClassVar[float] = 0.03325
+    round_ring_radius: ClassVar[float] = 0.042
+    square_peg_half: ClassVar[float] = 0.016
+    round_peg_radius: ClassVar[float] = 0.02
+    peg_half_height: ClassVar[float] = 0.1
+    peg_center_z: ClassVar[float] = 0.03  # robosuite: peg body at 0.85 over a 0.82 table top
+    on_peg_xy: ClassVar[float] = 0.03
+    on_peg_z: ClassVar[float] = 0.05
+    nut_friction: ClassVar[float] = 1.0
+    lift_height: ClassVar[float] = 0.2  # robosuite's lift target above the table
+
+    @property
+    def peg_top(self) -> float:
+        return self.peg_center_z + self.peg_half_height
+
+    # ---------------------------------------------------------------- build
+    def _load_objects(self):
+        material = sapien.physx.PhysxMaterial(self.nut_friction, self.nut_friction, 0.0)
+        self.nut_actors: dict[str, Actor] = {}
+        self.peg_actors: dict[str, Actor] = {}
+        vocab = {}
+        for geo in self.pegs:
+            peg = self._build_peg(geo)
+            self.peg_actors[geo.key] = peg
+            vocab[geo.peg_label] = [peg]
+        for geo in self.nuts:
+            nut = self._build_nut(geo, material)
+            self.nut_actors[geo.key] = nut
+            vocab[geo.label] = [nut]
+        return vocab
+
+    def _build_nut(self, geo: NutGeometry, material) -> Actor:
+        builder = self.scene.create_actor_builder()
+        visual = render_material(geo.color)
+        half_t = geo.thickness / 2
+        w = geo.bar_half_width
+        if geo.shape == "square":
+            side, outer = self.square_ring_side, self.square_ring_side + w
+            bars = [(sapien.Pose([side * sx, side * sy, 0]), (w if sx else outer,
+                                                              w if sy else outer, half_t))
+                    for sx, sy in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+        else:
+            r = self.round_ring_radius
+            half_len = (r + w) * math.tan(math.pi / 8)
+            bars = []
+            for k in range(8):
+                a = k * math.pi / 4
+                q = [math.cos(a / 2), 0, 0, math.sin(a / 2)]
+                bars.append((sapien.Pose([r * math.cos(a), r * math.sin(a), 0], q),
+                             (w, half_len, half_t)))
+        bars.append((sapien.Pose([geo.handle_x, 0, 0]), geo.handle_half))
+        for pose, half in bars:
+            builder.add_box_collision(pose=pose, half_size=half, material=material)
+            builder.add_box_visual(pose=pose, half_size=half, material=visual)
+        x, y = from_robosuite(sum(geo.spawn_x) / 2, sum(geo.spawn_y) / 2)
+        builder.initial_pose = sapien.Pose([x, y, half_t])
+        return builder.build(name=geo.key)
+
+    def _build_peg(self, geo: NutGeometry) -> Actor:
+        builder = self.scene.create_actor_builder()
+        visual = render_material(geo.peg_color)
+        h = self.peg_half_height
+        if geo.shape == "square":
+            half = (self.square_peg_half, self.square_peg_half, h)
+            builder.add_box_collision(half_size=half)
+            builder.add_box_visual(half_size=half, material=visual)
+        else:
+            upright = sapien.Pose(q=[math.cos(math.pi / 4), 0, math.sin(math.pi / 4), 0])
+            builder.add_cylinder_collision(pose=upright, radius=self.round_peg_radius,
+                                           half_length=h)
+            builder.add_cylinder_visual(pose=upright, radius=self.round_peg_radius,
+                                        half_length=h, material=visual)
+        x, y = from_robosuite(*geo.peg_xy)
+        builder.initial_pose = sapien.Pose([x, y, self.peg_center_z])
+        return builder.build_kinematic(name=geo.peg_label.replace(" ", "_"))
+
+    def _initialize_objects(self, env_idx: torch.Tensor):
+        b = len(env_idx)
+        for geo in self.nuts:
+            lo = from_robosuite(geo.spawn_x[0], geo.spawn_y[0])
+            hi = from_robosuite(geo.spawn_x[1], geo.spawn_y[1])
+            xyz = torch.zeros((b, 3))
+            xyz[:, :2] = self._uniform(b, lo, hi)
+            xyz[:, 2] = geo.thickness / 2
+            yaw = torch.rand(b) * 2 * math.pi
+            self.nut_actors[geo.key].set_pose(Pose.create_from_pq(xyz, yaw_quaternions(yaw)))
+
+    # ------------------------------------------------------------ privileged
+    def handle_position(self, key: str) -> torch.Tensor:
+        """World position of a nut's handle centre: where a top-down grasp closes."""
+        geo = next(g for g in self.nuts if g.key == key)
+        nut = self.nut_actors[key]
+        offset = Pose.create_from_pq(torch.tensor([[geo.handle_x, 0.0, 0.0]], device=self.device))
+        return (nut.pose * offset).p
+
+    def peg_position(self, key: str) -> torch.Tensor:
+        return self.peg_actors[key].pose.p
+
+    # --------------------------------------------------------------- success
+    def evaluate(self):
+        info = {}
+        placed = []
+        for geo in self.nuts:
+            nut = self.nut_actors[geo.key]
+            delta = nut.pose.p - self.peg_position(geo.key)
+            near = (delta[:, :2].abs() < self.on_peg_xy).all(dim=-1)
+            low = nut.pose.p[:, 2] < self.on_peg_z
+            on_peg = near & low & self.gripper_away(nut)
+            info[f"{geo.key}_grasped"] = self.agent.is_grasping(nut)
+            info[f"{geo.key}_on_peg"] = on_peg
+            placed.append(on_peg)
+        placed = torch.stack(placed, dim=-1)
+        info["num_on_peg"] = placed.sum(dim=-1)
+        info["success"] = placed.all(dim=-1)
+        return info
+
+    def compute_dense_reward(self, obs, action, info):
+        """Placed nuts + robosuite's staged reward (reach 0.1, grasp 0.35, lift 0.5, hover 0.7)
+        over the nuts not yet placed; robosuite's for one nut, and it counts progress for two."""
+        inf = torch.tensor(float("inf"), device=self.device)
+        reach_d, lift_d, hover_d, grasped = [], [], [], []
+        for geo in self.nuts:
+            active = ~info[f"{geo.key}_on_peg"]
+            nut = self.nut_actors[geo.key]
+            handle = self.handle_position(geo.key)
+            reach_d.append(torch.where(active, torch.linalg.norm(
+                self.agent.tcp_pose.p - handle, dim=-1), inf))
+            lift_d.append(torch.where(active, (self.lift_height - nut.pose.p[:, 2]).clamp(min=0),
+                                      inf))
+            hover_d.append(torch.where(active, torch.linalg.norm(
+                nut.pose.p[:, :2] - self.peg_position(geo.key)[:, :2], dim=-1), inf))
+            grasped.append(active & info[f"{geo.key}_grasped"])
+        any_active = torch.isfinite(torch.stack(reach_d)).any(dim=0)
+        r_reach = staged_reach(torch.stack(reach_d).min(dim=0).values)
+        r_grasp = torch.stack(grasped).any(dim=0).float() * 0.35
+        r_lift = torch.where(r_grasp > 0, 0.35 + (1 - torch.tanh(
+            15 * torch.stack(lift_d).min(dim=0).values)) * 0.15, torch.zeros_like(r_grasp))
+        r_hover = r_lift + (1 - torch.tanh(10 * torch.stack(hover_d).min(dim=0).values)) * 0.2
+        staged = torch.stack([r_reach, r_grasp, r_lift, r_hover]).max(dim=0).values
+        staged = torch.where(any_active, staged, torch.zeros_like(staged))
+        return info["num_on_peg"].float() + staged
+
+    def compute_normalized_dense_reward(self, obs, action, info):
+        return self.compute_dense_reward(obs, action, info) / len(self.nuts)
+
+
+@register("NutAssembly-v1", max_episode_steps=500)
+class NutAssemblyEnv(NutAssemblyBase):
+    __doc__ = NutAssemblyBase.__doc__
+
+
+@register("NutAssemblySquare-v1", max_episode_steps=250)
+class NutAssemblySquareEnv(NutAssemblyBase):
+    __doc__ = NutAssemblyBase.__doc__.replace("each nut", "the gold (square) nut").replace(
+        "every nut", "the gold nut")
+    nuts = (SQUARE,)
+
+
+@register("NutAssemblyRound-v1", max_episode_steps=250)
+class NutAssemblyRoundEnv(NutAssemblyBase):
+    __doc__ = NutAssemblyBase.__doc__.replace("each nut", "the silver (round) nut").replace(
+        "every nut", "the silver nut")
+    nuts = (ROUND,)

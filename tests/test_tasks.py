@@ -1,0 +1,117 @@
+"""Every PSL task builds, steps, seeds deterministically and judges success correctly."""
+
+import pytest
+import torch
+from mani_skill.utils.structs.pose import Pose
+
+from psl_ms.tasks import resolve
+from psl_ms.tasks.names import TASKS, registered_ids, spec
+
+BUILT = registered_ids()
+NUT_TASKS = [i for i in BUILT if i.startswith("NutAssembly")]
+
+
+def object_positions(env) -> torch.Tensor:
+    task = env.unwrapped
+    return torch.cat([task.object_pose(label).p for label in sorted(task.vocabulary)])
+
+
+def test_foundation_tasks_are_registered():
+    for env_id in ("Lift-v1", "NutAssembly-v1", "NutAssemblySquare-v1", "NutAssemblyRound-v1"):
+        assert env_id in BUILT
+
+
+@pytest.mark.parametrize("env_id", BUILT)
+def test_builds_steps_and_seeds(make_env, env_id):
+    env = make_env(env_id)
+    task = env.unwrapped
+    assert set(task.vocabulary) == set(spec(env_id).labels)
+    assert task.description == spec(env_id).description
+    obs, info = env.reset(seed=1)
+    assert not info["success"].any()
+    first = object_positions(env)
+    env.reset(seed=2)
+    other = object_positions(env)
+    env.reset(seed=1)
+    again = object_positions(env)
+    assert torch.allclose(first, again, atol=1e-6)
+    assert not torch.allclose(first, other, atol=1e-4)
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert torch.isfinite(reward).all() and torch.isfinite(obs).all()
+    normalized = task.compute_normalized_dense_reward(obs, None, info)
+    assert ((0 <= normalized) & (normalized <= 1)).all()
+
+
+@pytest.mark.parametrize("env_id", NUT_TASKS)
+def test_nut_on_peg_is_success_and_beside_is_not(make_env, env_id):
+    env = make_env(env_id)
+    task = env.unwrapped
+    env.reset(seed=0)
+    for geo in task.nuts:  # centre each nut on its peg, resting on the table
+        peg = task.peg_position(geo.key).clone()
+        peg[:, 2] = geo.thickness / 2
+        task.nut_actors[geo.key].set_pose(Pose.create_from_pq(peg))
+    info = task.evaluate()
+    assert info["success"].all()
+    geo = task.nuts[0]
+    beside = task.peg_position(geo.key).clone()
+    beside[:, 1] += 0.12
+    beside[:, 2] = geo.thickness / 2
+    task.nut_actors[geo.key].set_pose(Pose.create_from_pq(beside))
+    info = task.evaluate()
+    assert not info["success"].any()
+    assert not info[f"{geo.key}_on_peg"].any()
+    # Hovering above the peg top is not "on the peg" either.
+    above = task.peg_position(geo.key).clone()
+    above[:, 2] = task.peg_top + 0.02
+    task.nut_actors[geo.key].set_pose(Pose.create_from_pq(above))
+    assert not task.evaluate()[f"{geo.key}_on_peg"].any()
+
+
+def test_lift_success_needs_height(make_env):
+    env = make_env("Lift-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    assert not task.evaluate()["success"].any()
+    raised = task.cube.pose.p.clone()
+    raised[:, 2] = 0.1
+    task.cube.set_pose(Pose.create_from_pq(raised))
+    assert task.evaluate()["success"].all()
+
+
+def test_unknown_env_lists_psl_tasks():
+    with pytest.raises(ValueError, match="NutAssembly") as err:
+        resolve("NutAssmbly")
+    assert "Lift" in str(err.value)
+
+
+def test_names_resolve_to_one_id():
+    for name in ("NutAssembly", "RS-NutAssembly", "NutAssembly-v1", "nutassembly"):
+        assert resolve(name) == "NutAssembly-v1"
+    assert resolve("RS-NutRound") == "NutAssemblyRound-v1"
+    assert resolve("NutSquare") == "NutAssemblySquare-v1"
+    ids = [t.env_id for t in TASKS]
+    assert len(ids) == len(set(ids))
+
+
+@pytest.mark.render
+def test_cameras_see_every_label(make_env):
+    env = make_env("NutAssembly-v1", obs_mode="rgb+depth+segmentation",
+                   render_backend="cpu", sensor_configs=dict(width=96, height=96))
+    task = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    cams = obs["sensor_data"]
+    assert {"global_left", "global_right", "hand_camera"} <= set(cams)
+    for cam in cams.values():
+        assert cam["rgb"].shape[-1] == 3 and cam["depth"].shape[-1] == 1
+        assert cam["segmentation"].shape[-1] == 1
+    for cam in ("global_left", "global_right"):
+        assert "intrinsic_cv" in obs["sensor_param"][cam]
+        assert (cams[cam]["depth"] > 0).float().mean() > 0.5
+    seen = torch.cat([cams[c]["segmentation"].flatten() for c in ("global_left", "global_right")])
+    for label in task.vocabulary:
+        ids = torch.tensor(task.segmentation_ids(label), dtype=seen.dtype)
+        assert torch.isin(seen, ids).any(), f"{label} is in neither global view"
+    robot = torch.tensor(task.robot_segmentation_ids(), dtype=seen.dtype)
+    assert torch.isin(seen, robot).any()
