@@ -1,0 +1,44 @@
+# python -m psl_ms.train env=NutAssembly  — Plan-Seq-Learn on a ManiSkill task.
+# Groups mirror the modules: agent (Learn), sequencer (Seq), planner (Plan).
+defaults:
+  - agent: drqv2
+  - sequencer: default
+  - _self_
+  - override hydra/launcher: joblib   # -m seed=1,2,3 runs locally; see README for SLURM
+
+env: NutAssembly
+seed: 1
+method: psl              # psl | e2e (DrQ-v2 on a global view, no plan, no sequencing)
+obs: wrist               # wrist | global | both | state (privileged; picks the MLP encoder)
+plan: reference          # reference (the task's Appendix F plan) | llm (the Planning module)
+num_envs: 1              # >1 needs the GPU sim (sim_backend=physx_cuda)
+sim_backend: auto        # physx_cuda where a GPU is, else physx_cpu
+stage_horizon: 25        # policy steps per stage before a timeout
+termination: conditions  # conditions | timeout (the paper's ablation)
+conditions: sim          # sim (simulator truth, fast) | vision (from the global cameras)
+image_size: 84
+global_size: 128         # global RGB-D cameras (perception); the policy's global view is resized
+reward_mode: normalized_dense
+e2e_horizon: null        # E2E episode length; null: the task's max_episode_steps
+
+train:
+  episodes: 10000        # the paper's budget
+  eval_every: 200        # episodes
+  eval_episodes: 10
+  checkpoint_every: 100  # episodes
+  checkpoint_replay: true
+  video: false           # eval videos through ManiSkill's RecordEpisode
+  log_every: 1000        # env steps between TensorBoard/CSV rows of losses
+  torch_threads: 0       # 0: leave torch's default
+
+resume: false
+out_dir: runs/${env}/${method}-${obs}/seed${seed}
+
+hydra:
+  run:
+    dir: ${out_dir}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false

@@ -1,0 +1,221 @@
+"""The Sequencing module's front door: estimate a stage's region, turn it into a TCP target and
+bring the arm there.
+
+Estimates come from the simulator (`estimates=sim`, privileged and fast) or from the global
+RGB-D cameras (`estimates=vision`, the paper's way, through `perception`). The arm gets there by
+`teleport` (IK, then set the joints; batched, for fast training, as the official code's default)
+or by `plan` (OMPL AIT* against the camera point cloud, executed through the joint controller).
+
+Targets follow the official code: a top-down TCP over the estimate with the fingers closing
+across the object's principal axis (yaw + π/2), raised by a per-task offset for grasps and by
+`place_offset` for places.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from mani_skill.utils.geometry.rotation_conversions import matrix_to_quaternion
+from mani_skill.utils.structs.pose import Pose
+
+from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
+
+
+@dataclass
+class Estimate:
+    """Where a label is: position (B, 3), yaw (B,), and how sure (B,) in [0, 1]."""
+
+    position: torch.Tensor
+    yaw: torch.Tensor
+    confidence: torch.Tensor
+
+
+@dataclass
+class MoveOutcome:
+    """What one sequencing call did, per env: reached (B,), seconds, fallbacks and reasons."""
+
+    reached: torch.Tensor
+    seconds: float
+    mode: str
+    fallback: list[str] = field(default_factory=list)
+    reason: list[str] = field(default_factory=list)
+
+
+def top_down_quaternion(closing_yaw: torch.Tensor) -> torch.Tensor:
+    """wxyz TCP orientations pointing down, fingers closing along `closing_yaw` (B,)."""
+    c, s = torch.cos(closing_yaw), torch.sin(closing_yaw)
+    zero, one = torch.zeros_like(c), torch.ones_like(c)
+    closing = torch.stack([c, s, zero], -1)
+    approach = torch.stack([zero, zero, -one], -1)
+    ortho = torch.linalg.cross(closing, approach)
+    return matrix_to_quaternion(torch.stack([ortho, closing, approach], -1))
+
+
+class SimEstimator:
+    """Privileged estimates straight from the simulator (each object's frame origin), with
+    optional Gaussian noise. Vision's mean of visible points sits a little off the origin
+    (e.g. halfway up a peg): targets differ by that much, which the policy absorbs."""
+
+    def __init__(self, task: PSLTaskEnv, pose_noise_sigma: float = 0.0):
+        self.task, self.sigma = task, pose_noise_sigma
+
+    def estimate(self, label: str) -> Estimate:
+        entity = self.task.vocabulary[label][0]
+        device = self.task.device
+        position = entity.pose.p.to(device).float()
+        if self.sigma > 0:
+            position = position + self.sigma * torch.randn_like(position)
+        yaw = quaternion_yaw(entity.pose.q).to(device)
+        return Estimate(position, yaw, torch.ones(len(position), device=device))
+
+
+class Sequencer:
+    """Moves the arm of a (batched) PSL task to the start of each plan stage."""
+
+    def __init__(self, task: PSLTaskEnv, cfg: Mapping[str, Any], estimator=None):
+        self.task, self.cfg = task, cfg
+        self.mode = cfg.get("mode", "teleport")
+        if self.mode not in ("teleport", "plan"):
+            raise ValueError(f"sequencer.mode must be teleport or plan, got {self.mode!r}")
+        self.estimator = estimator or SimEstimator(task, cfg.get("pose_noise_sigma", 0.0))
+        self.kinematics = task.agent.controller.controllers["arm"].kinematics
+        self.arm_joints = len(task.agent.arm_joint_names)
+        self.limits = task.agent.robot.get_qlimits()[0, : self.arm_joints].to(task.device)
+        self.rest_qpos = task.agent.robot.get_qpos()[:1, : self.arm_joints].clone()
+        self.planner = None
+        if self.mode == "plan":
+            from psl_ms.sequencing.motion import MotionPlanner  # imported only when planning
+
+            self.planner = MotionPlanner(task, cfg.get("motion", {}))
+
+    # ---------------------------------------------------------------- targets
+    def grasp_offset(self) -> float:
+        offsets = self.cfg.get("grasp_offset", {})
+        name = self.task.spec_id()
+        for prefix, value in offsets.items():
+            if prefix != "default" and name.startswith(prefix):
+                return float(value)
+        return float(offsets.get("default", 0.04))
+
+    def target(self, label: str, condition: str) -> tuple[Pose, Estimate]:
+        """TCP target for a stage (world frame, batched) and the estimate it came from."""
+        est = self.estimator.estimate(label)
+        p = est.position.clone()
+        if condition == "place":
+            p[:, 2] += float(self.cfg.get("place_offset", 0.125))
+            closing = self._current_closing_yaw()  # keep the held object's orientation
+        else:
+            p[:, 2] += self.grasp_offset()
+            closing = self._nearest_closing(est.yaw + math.pi / 2)
+        return Pose.create_from_pq(p, top_down_quaternion(closing)), est
+
+    def _current_closing_yaw(self) -> torch.Tensor:
+        rot = self.task.agent.tcp_pose.to_transformation_matrix()[:, :3, 1]
+        return torch.atan2(rot[:, 1], rot[:, 0])
+
+    def _nearest_closing(self, yaw: torch.Tensor) -> torch.Tensor:
+        """A parallel gripper is the same at yaw and yaw + π: pick the one nearer the current
+        wrist so joint 7 stays inside its range."""
+        current = self._current_closing_yaw()
+        return yaw + math.pi * torch.round((current - yaw) / math.pi)
+
+    # ----------------------------------------------------------------- moving
+    def move_to(self, label: str, condition: str, env_idx: torch.Tensor,
+                held: str | None = None) -> MoveOutcome:
+        """Bring the TCP of envs `env_idx` to the stage target; carry `held` if grasped."""
+        start = time.perf_counter()
+        target, _ = self.target(label, condition)
+        if self.mode == "plan":
+            outcome = self.planner.move(target, env_idx, held=held, close=condition == "place")
+            outcome.seconds = time.perf_counter() - start
+            return outcome
+        reached, reason = self.teleport(target, env_idx, held)
+        return MoveOutcome(reached, time.perf_counter() - start, "teleport", reason=reason)
+
+    def solve_ik(self, target: Pose, env_idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Arm joint targets (n, 7) for the envs' TCP targets and whether each is valid (inside
+        the joint limits, pose reached). SAPIEN's Pinocchio returns out-of-limit solutions about
+        a third of the time: those are retried from the rest pose, then rejected."""
+        task = self.task
+        base = task.agent.robot.pose
+        qpos = task.agent.robot.get_qpos()[:, : self.arm_joints]
+        out = qpos[env_idx].clone()
+        ok = torch.zeros(len(env_idx), dtype=torch.bool, device=task.device)
+        for row, i in enumerate(env_idx.tolist()):
+            goal = _relative(base, target, i)
+            for seed in (qpos[i : i + 1], self.rest_qpos.to(task.device)):
+                q = self._ik_one(goal, seed)
+                if q is not None and self._in_limits(q):
+                    out[row], ok[row] = q, True
+                    break
+        return out, ok
+
+    def _ik_one(self, goal: Pose, seed: torch.Tensor) -> torch.Tensor | None:
+        full = torch.zeros((1, self.task.agent.robot.max_dof), device=self.task.device)
+        full[:, : self.arm_joints] = seed
+        if self.kinematics.use_gpu_ik:
+            q = full
+            for _ in range(20):  # one LM step per call on the GPU path
+                arm = self.kinematics.compute_ik(goal, q)
+                q = q.clone()
+                q[:, : self.arm_joints] = arm
+            return q[0, : self.arm_joints]
+        q = self.kinematics.compute_ik(goal, full)
+        return None if q is None else q[0, : self.arm_joints].to(self.task.device)
+
+    def _in_limits(self, q: torch.Tensor) -> bool:
+        return bool(((q >= self.limits[:, 0] - 1e-4) & (q <= self.limits[:, 1] + 1e-4)).all())
+
+    def teleport(self, target: Pose, env_idx: torch.Tensor,
+                 held: str | None = None) -> tuple[torch.Tensor, list[str]]:
+        """Set the arm joints to the IK solution (a held object moves with the hand)."""
+        task = self.task
+        arm_q, ok = self.solve_ik(target, env_idx)
+        reasons = ["" if good else "ik_failed" for good in ok.tolist()]
+        idx = env_idx[ok]
+        if len(idx) == 0:
+            return ok, reasons
+        robot = task.agent.robot
+        carry = None
+        if held is not None:
+            obj = task.vocabulary[held][0]
+            grasped = task.agent.is_grasping(obj)[idx]
+            relative = task.agent.tcp_pose.inv() * obj.pose
+            carry = (obj, grasped, relative)
+        qpos = robot.get_qpos().clone()
+        qpos[idx, : self.arm_joints] = arm_q[ok]
+        if carry is None or not carry[1].any():
+            qpos[idx, self.arm_joints:] = 0.04  # arrive with the gripper open
+        robot.set_qpos(qpos)
+        robot.set_qvel(torch.zeros_like(qpos))
+        task.agent.controller.reset()
+        _sync(task)
+        if carry is not None:
+            obj, grasped, relative = carry
+            moved = task.agent.tcp_pose * relative
+            pose = obj.pose.raw_pose.clone()
+            keep = idx[grasped]
+            pose[keep] = moved.raw_pose[keep]
+            obj.set_pose(Pose.create(pose))
+            obj.set_linear_velocity(torch.zeros((task.num_envs, 3), device=task.device))
+            obj.set_angular_velocity(torch.zeros((task.num_envs, 3), device=task.device))
+            _sync(task)
+        return ok, reasons
+
+
+def _relative(base: Pose, target: Pose, i: int) -> Pose:
+    """Target i in the robot's root frame (what the IK solver expects)."""
+    return Pose.create(base.raw_pose[i : i + 1]).inv() * Pose.create(target.raw_pose[i : i + 1])
+
+
+def _sync(task: PSLTaskEnv) -> None:
+    """Push state set from Python to the GPU sim and refresh its kinematics (no-op on CPU)."""
+    if task.gpu_sim_enabled:
+        task.scene._gpu_apply_all()
+        task.scene.px.gpu_update_articulation_kinematics()
+        task.scene._gpu_fetch_all()
