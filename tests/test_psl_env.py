@@ -1,0 +1,123 @@
+"""The PSL episode: sequencing to each stage, stage conditions and timeouts, the E2E baseline."""
+
+import pytest
+import torch
+
+from psl_ms.env import PSLEnv
+
+FAST = dict(obs="state", conditions="sim", sequencer={"mode": "teleport"})
+
+
+def tcp(env):
+    return env.task.agent.tcp_pose.p[0]
+
+
+def act(delta_z: float = 0.0, grip: float = 1.0) -> torch.Tensor:
+    return torch.tensor([0, 0, delta_z, 0, 0, 0, grip], dtype=torch.float32)
+
+
+@pytest.fixture(scope="module")
+def lift():
+    env = PSLEnv("Lift", **FAST)
+    yield env
+    env.close()
+
+
+def test_reset_sequences_to_the_first_stage(lift):
+    obs, info = lift.reset(seed=0)
+    cube = lift.task.object_pose("red cube").p[0]
+    assert obs.shape == (1, *lift.frame_shape) and obs.dtype == torch.float32
+    assert torch.allclose(tcp(lift)[:2], cube[:2], atol=0.01)
+    assert tcp(lift)[2] - cube[2] == pytest.approx(0.04, abs=0.01)
+    assert info["sequence_failed"] == 0 and info["mp_time"] >= 0
+
+
+def test_stage_times_out_after_the_horizon(lift):
+    lift.reset(seed=1)
+    for k in range(lift.stage_horizon):
+        _, reward, terminated, truncated, info = lift.step(act())
+        assert torch.isfinite(reward).all()
+        if k < lift.stage_horizon - 1:
+            assert not (terminated | truncated).any()
+    assert info["stage_timeout"].all() and not info["condition_met"].any()
+    assert truncated.all()  # the plan's only stage ran out: the episode ends unsolved
+
+
+def test_grasp_condition_ends_the_stage_early(lift):
+    lift.reset(seed=2)
+    script = [act(-0.2)] * 3 + [act(0.0, -1.0)] * 6 + [act(0.15, -1.0)] * 6
+    met_at = None
+    for k, a in enumerate(script):
+        _, _, terminated, truncated, info = lift.step(a)
+        if info["condition_met"].any():
+            met_at = k
+            break
+    assert met_at is not None and met_at < lift.stage_horizon
+    assert int(lift.stage[0]) == 1
+
+
+def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
+    import math
+
+    from psl_ms.sequencing.sequencer import Sequencer
+    from psl_ms.tasks.base import quaternion_yaw
+    from psl_ms.tasks.oracle import Oracle
+
+    env = make_env("NutAssemblyRound-v1", control_mode="pd_ee_pose")
+    env.reset(seed=0)
+    task = env.unwrapped
+    nut = task.nut_actors["silver_nut"]
+    oracle = Oracle.for_env(env)  # a privileged scripted grasp and lift
+    handle = task.handle_position("silver_nut")[0].numpy()
+    oracle.pick(handle, float(quaternion_yaw(nut.pose.q)[0]) + math.pi / 2, lift_z=0.08)
+    assert task.agent.is_grasping(nut).all()
+    offset = nut.pose.p - task.agent.tcp_pose.p
+
+    outcome = Sequencer(task, {"mode": "teleport"}).move_to(
+        "silver peg", "place", torch.tensor([0]), held="silver nut")
+    assert outcome.reached.all()
+    peg = task.peg_position("silver_nut")[0]
+    assert torch.linalg.norm(task.agent.tcp_pose.p[0, :2] - peg[:2]) < 0.01
+    assert torch.allclose(nut.pose.p - task.agent.tcp_pose.p, offset, atol=0.01)
+    oracle.grip(task.agent.tcp_pose.p[0].numpy(), oracle.tcp()[1], -1.0, steps=3)
+    assert task.agent.is_grasping(nut).all()  # still in the hand after the jump
+
+
+def test_fixed_timeout_ablation_ignores_conditions():
+    env = PSLEnv("Lift", termination="timeout", **FAST)
+    try:
+        env.reset(seed=2)
+        for _ in range(5):
+            _, _, _, _, info = env.step(act(-0.1, -1.0))
+        assert not info["condition_met"].any()
+    finally:
+        env.close()
+
+
+def test_e2e_has_no_stages_and_the_task_horizon():
+    env = PSLEnv("Lift", method="e2e", obs="state", e2e_horizon=7)
+    try:
+        env.reset(seed=0)
+        for k in range(7):
+            _, _, terminated, truncated, info = env.step(act())
+        assert truncated.all() and "condition_met" not in info
+    finally:
+        env.close()
+
+
+def test_bad_options_are_rejected():
+    with pytest.raises(ValueError, match="obs must be"):
+        PSLEnv("Lift", obs="depth")
+    with pytest.raises(ValueError, match="PSL tasks"):
+        PSLEnv("NoSuchTask")
+
+
+@pytest.mark.render
+def test_wrist_observation_is_an_84px_uint8_frame():
+    env = PSLEnv("Lift", obs="wrist", conditions="sim")
+    try:
+        obs, _ = env.reset(seed=0)
+        assert obs.shape == (1, 3, 84, 84) and obs.dtype == torch.uint8
+        assert obs.float().std() > 1  # an image, not a blank
+    finally:
+        env.close()
