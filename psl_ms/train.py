@@ -124,7 +124,8 @@ class Workspace:
         if cfg.resume and self.ckpt.exists():
             self.load()
         self.writer = SummaryWriter(str(self.out / "tb"))
-        self.train_log, self.eval_log = CSVLog(self.out / "train.csv"), CSVLog(self.out / "eval.csv")
+        self.train_log = CSVLog(self.out / "train.csv")
+        self.eval_log = CSVLog(self.out / "eval.csv")
         OmegaConf.save(cfg, self.out / "config.yaml")
 
     # ----------------------------------------------------------------- train

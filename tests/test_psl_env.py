@@ -98,7 +98,7 @@ def test_e2e_has_no_stages_and_the_task_horizon():
     env = PSLEnv("Lift", method="e2e", obs="state", e2e_horizon=7)
     try:
         env.reset(seed=0)
-        for k in range(7):
+        for _ in range(7):
             _, _, terminated, truncated, info = env.step(act())
         assert truncated.all() and "condition_met" not in info
     finally:

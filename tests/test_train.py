@@ -1,0 +1,62 @@
+"""Smoke runs of the training CLI on Lift with state observations (CPU, rendering off)."""
+
+import math
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+
+from psl_ms.train import NonFiniteLoss, Workspace
+
+CONF = Path(__file__).resolve().parents[1] / "psl_ms" / "conf"
+SMALL = ["env=Lift", "obs=state", "agent.batch_size=16", "agent.hidden_dim=32",
+         "agent.num_expl_steps=20", "agent.replay_capacity=2000", "agent.device=cpu",
+         "train.eval_every=2", "train.eval_episodes=1", "train.checkpoint_every=2",
+         "train.log_every=10", "stage_horizon=10"]
+
+
+def config(tmp_path: Path, *overrides: str):
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        return compose("train", overrides=[*SMALL, f"out_dir={tmp_path}", *overrides])
+
+
+def test_train_eval_checkpoint_and_resume(tmp_path):
+    workspace = Workspace(config(tmp_path, "train.episodes=3"))
+    result = workspace.train()
+    assert 0.0 <= result["success_rate"] <= 1.0
+    assert workspace.episode == 3 and workspace.step >= 3
+    assert len(workspace.replay) > 0
+    obs, action, reward, discount, next_obs = workspace.replay.sample(4)
+    assert obs.shape == (4, *workspace.env.frame_shape) and action.shape == (4, 7)
+    assert torch.isfinite(reward).all() and ((discount >= 0) & (discount <= 1)).all()
+    for name in ("checkpoint.pt", "eval.csv", "train.csv", "config.yaml"):
+        assert (tmp_path / name).exists(), name
+    rows = (tmp_path / "train.csv").read_text().splitlines()
+    header, values = rows[0].split(","), rows[-1].split(",")
+    losses = {k: float(v) for k, v in zip(header, values, strict=True) if "loss" in k}
+    assert losses and all(math.isfinite(v) for v in losses.values())
+    steps = workspace.step
+    workspace.env.close()
+
+    resumed = Workspace(config(tmp_path, "train.episodes=5", "resume=true"))
+    assert resumed.step == steps and resumed.episode == 3
+    assert len(resumed.replay) == len(workspace.replay)
+    resumed.train()
+    assert resumed.episode == 5 and resumed.step > steps
+    resumed.env.close()
+
+
+def test_non_finite_loss_stops_with_a_checkpoint(tmp_path):
+    workspace = Workspace(config(tmp_path, "train.episodes=1"))
+    with pytest.raises(NonFiniteLoss, match="critic_loss"):
+        workspace._check_finite({"critic_loss": float("nan"), "actor_loss": 0.1})
+    assert (tmp_path / "checkpoint.pt").exists()
+    workspace.env.close()
+
+
+def test_e2e_baseline_runs_from_the_same_cli(tmp_path):
+    workspace = Workspace(config(tmp_path, "method=e2e", "e2e_horizon=8", "train.episodes=2"))
+    workspace.train()
+    assert workspace.episode == 2 and workspace.step == 16
+    workspace.env.close()
