@@ -109,7 +109,7 @@ class PSLEnv:
 
     def step(self, action) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         action = torch.as_tensor(action, dtype=torch.float32, device=self.device)
-        _, reward, _, _, task_info = self.task_env.step(action.view(self.num_envs, -1))
+        task_obs, reward, _, _, task_info = self.task_env.step(action.view(self.num_envs, -1))
         self.stage_steps += 1
         self.elapsed += 1
         success = task_info["success"].to(self.device).bool()
@@ -117,7 +117,7 @@ class PSLEnv:
                                 "stage": self.stage.clone()}
         if self.method == "e2e":
             truncated = (self.elapsed >= self.horizon) & ~success
-            return self.observe(), reward, success, truncated, info
+            return self.observe(task_obs), reward, success, truncated, info
 
         met = self._conditions_met() if self.termination == "conditions" else \
             torch.zeros_like(success)
@@ -129,9 +129,10 @@ class PSLEnv:
         truncated = finished & ~success
         moving = advance & ~finished
         info |= {"condition_met": met, "stage_timeout": timeout & ~met}
-        if moving.any():
+        if moving.any():  # the arm moved: the step's observation is stale
             info |= self._sequence(moving.nonzero().squeeze(1))
-        return self.observe(), reward, success, truncated, info
+            task_obs = None
+        return self.observe(task_obs), reward, success, truncated, info
 
     def close(self) -> None:
         self.task_env.close()
@@ -143,10 +144,11 @@ class PSLEnv:
         channels = 6 if self.obs_mode == "both" else 3
         return (channels, self.image_size, self.image_size)
 
-    def observe(self) -> torch.Tensor:
-        """The policy's observation of every env: (B, *frame_shape)."""
+    def observe(self, task_obs: torch.Tensor | None = None) -> torch.Tensor:
+        """The policy's observation of every env: (B, *frame_shape). `task_obs` is the task's
+        own state observation of this instant, when the caller has it."""
         if self.obs_mode == "state":
-            return self.task.get_obs().to(self.device)
+            return (self.task.get_obs() if task_obs is None else task_obs).to(self.device)
         names = {"wrist": ["hand_camera"], "global": ["global_left"],
                  "both": ["hand_camera", "global_left"]}[self.obs_mode]
         views = capture_cameras(self.task, names, textures=("rgb",))["sensor_data"]
@@ -182,8 +184,8 @@ class PSLEnv:
         return info
 
     def _snapshot(self, i: int):
-        region, _ = self.plan[int(self.stage[i])]
-        labels = sorted({region, *(r for r, _ in self.plan)})
+        s = int(self.stage[i])
+        labels = sorted({self.plan[s][0], *([self._held(s)] if self._held(s) else [])})
         if self.vision_conditions:
             views = capture_cameras(self.task, list(self.perceiver.cfg.cameras))
             ids = {label: self.task.segmentation_ids(label) for label in labels}
