@@ -38,7 +38,6 @@ class PSLEnv:
                  conditions: str = "sim", image_size: int = 84, global_size: int = 128,
                  sequencer: Mapping[str, Any] | None = None,
                  condition_cfg: Mapping[str, Any] | None = None,
-                 perception: Mapping[str, Any] | None = None,
                  reward_mode: str = "normalized_dense", sim_backend: str = "auto",
                  render_backend: str | None = None, e2e_horizon: int | None = None,
                  record_dir: str | None = None):
@@ -51,10 +50,10 @@ class PSLEnv:
         self.env_id = resolve(env)
         self.obs_mode, self.method, self.termination = obs, method, termination
         self.stage_horizon, self.image_size = stage_horizon, image_size
-        sequencer = dict(sequencer or {})
-        vision = method == "psl" and (conditions == "vision"
-                                      or sequencer.get("estimates", "sim") == "vision"
-                                      or sequencer.get("mode", "teleport") == "plan")
+        sequencer = dict(sequencer or {"motion": {"mode": "teleport"}})
+        motion_mode = (sequencer.get("motion") or {}).get("mode", "plan")
+        vision = method == "psl" and (conditions == "vision" or motion_mode == "plan"
+                                      or sequencer.get("estimates", "sim") == "vision")
         self.needs_globals = vision or obs in ("global", "both")
         pixels = obs != "state" or self.needs_globals or record_dir is not None
         if sim_backend == "auto":
@@ -83,7 +82,11 @@ class PSLEnv:
                         else e2e_horizon or self.task_env.spec.max_episode_steps or 200)
         self.sequencer = Sequencer(self.task, sequencer) if method == "psl" else None
         self.conditions = StageConditions({"source": conditions, **dict(condition_cfg or {})})
-        self.perceiver = Perceiver(perception, self.device) if vision else None
+        self.perceiver = None
+        if vision:
+            self.perceiver = (self.sequencer.perceiver if self.sequencer is not None
+                              and self.sequencer.perceiver is not None
+                              else Perceiver(sequencer.get("perception"), self.device))
         self.vision_conditions = conditions == "vision"
         n = num_envs
         self.stage = torch.zeros(n, dtype=torch.long, device=self.device)

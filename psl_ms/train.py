@@ -67,7 +67,7 @@ def make_env(cfg: DictConfig, plan=None, record_dir: str | None = None) -> PSLEn
                   stage_horizon=cfg.stage_horizon, termination=cfg.termination,
                   conditions=cfg.conditions, image_size=cfg.image_size,
                   global_size=cfg.global_size, sequencer=sequencer, condition_cfg=conditions,
-                  perception=sequencer.get("perception"), reward_mode=cfg.reward_mode,
+                  reward_mode=cfg.reward_mode,
                   sim_backend=cfg.sim_backend, e2e_horizon=cfg.e2e_horizon,
                   record_dir=record_dir)
 
@@ -151,7 +151,10 @@ class Workspace:
             ret += reward.to(ret.device)
             self.step += n
             if self.step >= self.agent.num_expl_steps and len(self.replay) >= self.batch_size:
-                metrics = self.agent.update(self.replay, self.step) or metrics
+                # One agent step per env transition, so `update_every_steps` keeps DrQ-v2's
+                # update-to-data ratio whatever num_envs is.
+                for s in range(self.step - n + 1, self.step + 1):
+                    metrics = self.agent.update(self.replay, s) or metrics
                 self._check_finite(metrics)
             if self.step % cfg.train.log_every < n and metrics:
                 self._log_train(metrics, info)

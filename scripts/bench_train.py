@@ -37,7 +37,7 @@ def raw_rate(env_id: str, steps: int) -> float:
 
 def psl_rate(env_id: str, steps: int, termination: str) -> float:
     env = PSLEnv(env_id, obs="state", conditions="sim", termination=termination,
-                 sequencer={"mode": "teleport"})
+                 sequencer={"motion": {"mode": "teleport"}})
     env.reset(seed=0)
     start = time.perf_counter()
     for i in range(steps):

@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MS_SKIP_ASSET_DOWNLOAD_PROMPT=1
-exec .venv/bin/python -m psl_ms.demo "$@"
+exec .venv/bin/python -m psl_ms.train "$@"

@@ -5,7 +5,7 @@ import torch
 
 from psl_ms.env import PSLEnv
 
-FAST = dict(obs="state", conditions="sim", sequencer={"mode": "teleport"})
+FAST = dict(obs="state", conditions="sim", sequencer={"motion": {"mode": "teleport"}})
 
 
 def tcp(env):
@@ -73,7 +73,7 @@ def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
     assert task.agent.is_grasping(nut).all()
     offset = nut.pose.p - task.agent.tcp_pose.p
 
-    outcome = Sequencer(task, {"mode": "teleport"}).move_to(
+    outcome = Sequencer(task, {"motion": {"mode": "teleport"}}).move_to(
         "silver peg", "place", torch.tensor([0]), held="silver nut")
     assert outcome.reached.all()
     peg = task.peg_position("silver_nut")[0]

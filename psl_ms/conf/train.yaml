@@ -31,6 +31,14 @@ train:
   log_every: 1000        # env steps between TensorBoard/CSV rows of losses
   torch_threads: 0       # 0: leave torch's default
 
+# Fast training, as the official code's default: simulator estimates and teleports between
+# stages. The paper's full Seq module: sequencer.estimates=vision sequencer.motion.mode=plan
+# conditions=vision.
+sequencer:
+  estimates: sim         # sim (privileged, fast) | vision (the global RGB-D cameras)
+  motion:
+    mode: teleport       # teleport (IK, set joints) | plan (OMPL AIT* on the camera cloud)
+
 resume: false
 out_dir: runs/${env}/${method}-${obs}/seed${seed}
 

@@ -74,43 +74,75 @@ class SimEstimator:
         return Estimate(position, yaw, torch.ones(len(position), device=device))
 
 
+class VisionEstimator:
+    """The paper's estimates: segment the label in the two global RGB-D views, back-project,
+    clean, and take the mean of its points (yaw from their principal axis)."""
+
+    def __init__(self, task: PSLTaskEnv, perceiver):
+        self.task, self.perceiver = task, perceiver
+
+    def scene(self, i: int, labels: list[str] | None = None, scene_cloud: bool = False):
+        from psl_ms.sequencing.perception import capture_cameras
+
+        task = self.task
+        views = capture_cameras(task, list(self.perceiver.cfg.cameras))
+        labels = sorted(task.vocabulary) if labels is None else labels
+        ids = {label: task.segmentation_ids(label) for label in labels}
+        return self.perceiver.observe(views, ids, task.robot_segmentation_ids(), env_idx=i,
+                                      scene_cloud=scene_cloud)
+
+    def estimate(self, label: str) -> Estimate:
+        rows = [self.scene(i, [label]).estimate(label) for i in range(self.task.num_envs)]
+        device = self.task.device
+        return Estimate(torch.stack([r.position.float() for r in rows]).to(device),
+                        torch.tensor([r.yaw for r in rows], device=device),
+                        torch.tensor([r.confidence for r in rows], device=device))
+
+
 class Sequencer:
     """Moves the arm of a (batched) PSL task to the start of each plan stage."""
 
-    def __init__(self, task: PSLTaskEnv, cfg: Mapping[str, Any], estimator=None):
-        self.task, self.cfg = task, cfg
-        self.mode = cfg.get("mode", "teleport")
-        if self.mode not in ("teleport", "plan"):
-            raise ValueError(f"sequencer.mode must be teleport or plan, got {self.mode!r}")
-        self.estimator = estimator or SimEstimator(task, cfg.get("pose_noise_sigma", 0.0))
+    def __init__(self, task: PSLTaskEnv, cfg: Mapping[str, Any] | None = None):
+        from psl_ms.sequencing.motion import MotionConfig
+
+        cfg = dict(cfg or {})
+        self.task = task
+        self.motion = MotionConfig.from_cfg(cfg.get("motion"))
+        self.mode = self.motion.mode
+        estimates = cfg.get("estimates", "sim")
+        if estimates not in ("sim", "vision"):
+            raise ValueError(f"sequencer.estimates must be sim or vision, got {estimates!r}")
+        self.perceiver = None
+        if estimates == "vision" or self.mode == "plan":
+            from psl_ms.sequencing.perception import Perceiver
+
+            self.perceiver = Perceiver(cfg.get("perception"), task.device)
+        noise = float((cfg.get("perception") or {}).get("pose_noise_sigma", 0.0))
+        self.estimator = (VisionEstimator(task, self.perceiver) if estimates == "vision"
+                          else SimEstimator(task, noise))
         self.kinematics = task.agent.controller.controllers["arm"].kinematics
         self.arm_joints = len(task.agent.arm_joint_names)
         self.limits = task.agent.robot.get_qlimits()[0, : self.arm_joints].to(task.device)
         self.rest_qpos = task.agent.robot.get_qpos()[:1, : self.arm_joints].clone()
-        self.planner = None
+        self.mover = None
         if self.mode == "plan":
-            from psl_ms.sequencing.motion import MotionPlanner  # imported only when planning
+            from psl_ms.sequencing.motion import Mover
 
-            self.planner = MotionPlanner(task, cfg.get("motion", {}))
+            self.mover = Mover(self.motion)
 
     # ---------------------------------------------------------------- targets
-    def grasp_offset(self) -> float:
-        offsets = self.cfg.get("grasp_offset", {})
-        name = self.task.spec_id()
-        for prefix, value in offsets.items():
-            if prefix != "default" and name.startswith(prefix):
-                return float(value)
-        return float(offsets.get("default", 0.04))
+    def offset(self, condition: str) -> float:
+        kind = "place" if condition == "place" else "grasp"
+        return self.motion.offset(kind, self.task.spec_id().removesuffix("-v1"))
 
     def target(self, label: str, condition: str) -> tuple[Pose, Estimate]:
         """TCP target for a stage (world frame, batched) and the estimate it came from."""
         est = self.estimator.estimate(label)
         p = est.position.clone()
+        p[:, 2] += self.offset(condition)
         if condition == "place":
-            p[:, 2] += float(self.cfg.get("place_offset", 0.125))
             closing = self._current_closing_yaw()  # keep the held object's orientation
         else:
-            p[:, 2] += self.grasp_offset()
             closing = self._nearest_closing(est.yaw + math.pi / 2)
         return Pose.create_from_pq(p, top_down_quaternion(closing)), est
 
@@ -131,11 +163,45 @@ class Sequencer:
         start = time.perf_counter()
         target, _ = self.target(label, condition)
         if self.mode == "plan":
-            outcome = self.planner.move(target, env_idx, held=held, close=condition == "place")
-            outcome.seconds = time.perf_counter() - start
-            return outcome
+            return self.plan_and_execute(label, condition, target, env_idx, held, start)
         reached, reason = self.teleport(target, env_idx, held)
         return MoveOutcome(reached, time.perf_counter() - start, "teleport", reason=reason)
+
+    def plan_and_execute(self, label: str, condition: str, target: Pose,
+                         env_idx: torch.Tensor, held: str | None, start: float) -> MoveOutcome:
+        """OMPL AIT* against the scene cloud from the cameras, executed by the joint
+        controller; a held object's points ride along as a hull. One env at a time."""
+        task = self.task
+        vision = VisionEstimator(task, self.perceiver)
+        reached = torch.zeros(len(env_idx), dtype=torch.bool, device=task.device)
+        outcome = MoveOutcome(reached, 0.0, "plan")
+        for row, i in enumerate(env_idx.tolist()):
+            if task.num_envs != 1:
+                outcome.reason.append("plan mode runs one env per task instance")
+                continue
+            scene = vision.scene(i, scene_cloud=True)
+            carried = held if held and bool(task.agent.is_grasping(
+                task.vocabulary[held][0])[i]) else None
+            q = task.agent.robot.get_qpos()[i, : self.arm_joints].cpu().numpy()
+            self.mover.release()
+            # What the arm reaches for is not an obstacle; a place's region (a peg) stays one.
+            free = [label] if condition != "place" else []
+            cloud = scene.cloud_without(*free, *([carried] if carried else []))
+            self.mover.set_scene(cloud, base=task.agent.robot.pose.raw_pose[i].cpu().numpy(),
+                                 q=q)
+            if carried:
+                self.mover.hold(scene.points(carried), q)
+            allowed = list(task.vocabulary[label])  # the arm may touch its target
+            if carried:
+                allowed += task.vocabulary[carried]
+            result = self.mover.move_to_pose(task, target.raw_pose[i].cpu().numpy(),
+                                             allowed=allowed)
+            reached[row] = result.success
+            outcome.reason.append(result.failure or "")
+            if result.fallback:
+                outcome.fallback.append(result.fallback)
+        outcome.seconds = time.perf_counter() - start
+        return outcome
 
     def solve_ik(self, target: Pose, env_idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Arm joint targets (n, 7) for the envs' TCP targets and whether each is valid (inside

@@ -1,0 +1,465 @@
+"""Stage termination conditions: has the current stage of the plan been achieved?
+
+Each condition (grasp, place, push, open, close, turn) is computed two ways behind one call,
+`condition_met(name, now, start, stage, robot)`:
+
+- from vision, when `now` / `start` are perception Scenes: pose estimates from the global cameras,
+  the robot's finger-pad poses from its own kinematics, thresholds from the task;
+- from simulator truth (`conditions.source=sim`, no rendering), when they are TruthSnapshots:
+  actor/link poses, joint positions and ManiSkill's contact-based grasp test.
+
+`start` is the observation taken when the stage began (grasp needs the rise since then; push,
+turn and open measure change from it unless the task gives a closed/zero reference).
+Task-specific numbers (target tolerances, hinge geometry, thresholds) come in `stage.params`,
+over the defaults of the `conditions:` config.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+
+from psl_ms.sequencing.perception import Scene, plane_basis, principal_axis_angle
+
+DEFAULTS: dict[str, dict[str, Any]] = {
+    "grasp": {"min_rise": 0.01, "cage_margin": 0.005, "cage_lateral": 0.03,
+              "cage_palm_depth": 0.04, "min_caged_points": 3, "tight_tol": 0.015},
+    "place": {"xy_tol": 0.03, "xy_box": None, "dz_min": -0.10, "dz_max": 0.05,
+              "require_release": True},
+    "push": {"distance": 0.05, "direction": None},
+    "open": {"threshold": 0.3, "joint": "revolute", "hinge_point": None,
+             "hinge_axis": (0.0, 0.0, 1.0), "closed_reference": None, "closed_qpos": None,
+             "joint_label": None},
+    "close": {"threshold": 0.1, "joint": "revolute", "hinge_point": None,
+              "hinge_axis": (0.0, 0.0, 1.0), "closed_reference": None, "closed_qpos": None,
+              "joint_label": None},
+    "turn": {"threshold": 0.5, "axis": (0.0, 0.0, 1.0), "zero_angle": None, "zero_qpos": None,
+             "joint_label": None},
+}
+"""Per-condition defaults; `conditions.<name>` in the config and `stage.params` override them."""
+
+PAD_OFFSET = 0.0455
+"""Fingertip pad centre (inner face) along the Panda finger link's z axis."""
+PAD_HALF_WIDTH = 0.00875
+"""Half the width of the Panda's rubber fingertip (17.5 mm box in ManiSkill's panda_v2.urdf)."""
+PAD_HALF_LENGTH = 0.00925
+"""Half its length along the finger (18.5 mm); the pad link sits at the tip's inner face."""
+
+
+@dataclass
+class Stage:
+    """One plan step as the condition sees it."""
+
+    label: str
+    """The step's region: the object grasped / pushed / turned / opened, or the place target."""
+    held: str | None = None
+    """For place: the object carried into this stage (the previous grasp's label)."""
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class RobotState:
+    """What the robot knows of itself: world poses (4×4) of its two finger-pad links."""
+
+    left_pad: torch.Tensor
+    right_pad: torch.Tensor
+
+    @classmethod
+    def from_agent(cls, agent: Any, env_idx: int = 0) -> RobotState:
+        """From a ManiSkill Panda agent (forward kinematics of the measured joints). The pads sit
+        `PAD_OFFSET` along each finger link's z (panda_v2's pad links; panda_v3 has none)."""
+        links = agent.robot.links_map
+        offset = torch.eye(4)
+        offset[2, 3] = PAD_OFFSET
+        poses = [links[name].pose.to_transformation_matrix()[env_idx].cpu().float() @ offset
+                 for name in ("panda_leftfinger", "panda_rightfinger")]
+        return cls(*poses)
+
+    @property
+    def gap(self) -> float:
+        return float((self.right_pad[:3, 3] - self.left_pad[:3, 3]).norm())
+
+
+@dataclass
+class Result:
+    met: bool
+    value: float
+    """The measured quantity compared with the threshold (rise, distance, angle …); NaN if none."""
+    valid: bool = True
+    reason: str = ""
+
+
+# --------------------------------------------------------------------------------------------
+# Simulator truth
+
+
+@dataclass
+class TruthSnapshot:
+    """Privileged state of some labels at one instant (for `conditions.source=sim`)."""
+
+    positions: dict[str, torch.Tensor]
+    rotations: dict[str, torch.Tensor]
+    """World rotation matrix of each label's first object."""
+    grasped: dict[str, bool]
+    joints: dict[str, float]
+    """Position of the nearest active joint at or above each label's link (articulations)."""
+
+    @classmethod
+    def capture(cls, env: Any, labels: Sequence[str] | None = None, env_idx: int = 0,
+                objects: Mapping[str, Sequence[Any]] | None = None) -> TruthSnapshot:
+        """Read labels' truth from a ManiSkill env whose `vocabulary` maps label → actors/links
+        (or from `objects`); positions from the task's `object_pose(label)` where it has one."""
+        u = getattr(env, "unwrapped", env)
+        vocab = objects if objects is not None else u.vocabulary
+        labels = list(vocab) if labels is None else list(labels)
+        positions, rotations, grasped, joints = {}, {}, {}, {}
+        for label in labels:
+            objs = list(vocab[label])
+            if objects is None and hasattr(u, "object_pose"):  # the PSL task base's truth
+                truth = u.object_pose(label).p
+                positions[label] = truth[min(env_idx, len(truth) - 1)].float().cpu()
+            else:
+                positions[label] = torch.stack(
+                    [o.pose.p[env_idx].float().cpu() for o in objs]).mean(0)
+            rotations[label] = objs[0].pose.to_transformation_matrix()[env_idx, :3, :3].cpu()
+            grasped[label] = any(bool(u.agent.is_grasping(o)[env_idx]) for o in objs)
+            q = _joint_qpos(objs[0], env_idx)
+            if q is not None:
+                joints[label] = q
+        return cls(positions, rotations, grasped, joints)
+
+
+def _joint_qpos(obj: Any, env_idx: int) -> float | None:
+    link = obj
+    while link is not None and getattr(link, "joint", None) is not None:
+        joint = link.joint
+        if joint.active_index is not None:
+            qpos = joint.articulation.get_qpos()
+            return float(qpos[min(env_idx, len(qpos) - 1), int(joint.active_index)])
+        link = joint.parent_link
+    return None
+
+
+# --------------------------------------------------------------------------------------------
+# Vision helpers
+
+
+def caged_points(points: torch.Tensor, robot: RobotState, margin: float = 0.005,
+                 lateral: float = 0.03, palm_depth: float = 0.04) -> tuple[torch.Tensor, float]:
+    """The points inside the region the closed fingers enclose, and the fingers' gap.
+
+    The region spans the pad faces along the closing axis (± margin), ± `lateral` across the pad
+    width and, along the finger, from the pad's tip edge back `palm_depth` towards the palm.
+    """
+    left, right = robot.left_pad.to(points), robot.right_pad.to(points)
+    c_left, c_right = left[:3, 3], right[:3, 3]
+    closing = c_right - c_left
+    gap = float(closing.norm())
+    closing = closing / max(gap, 1e-9)
+    across, along = left[:3, 0], left[:3, 2]  # pad width axis; finger axis (hand → tip)
+    mid = (c_left + c_right) / 2
+    q = points - c_left
+    s = q @ closing
+    r = points - mid
+    inside = ((s >= -margin) & (s <= gap + margin)
+              & ((r @ across).abs() <= lateral + margin)
+              & (r @ along <= PAD_HALF_LENGTH + margin)
+              & (r @ along >= -palm_depth - margin))
+    return points[inside], gap
+
+
+def is_caged(points: torch.Tensor, robot: RobotState, p: Mapping[str, Any]
+             ) -> tuple[bool, int]:
+    """Tightly caged: enough points between the pads, and the pads close around their extent."""
+    inside, gap = caged_points(points, robot, p["cage_margin"], p["cage_lateral"],
+                               p["cage_palm_depth"])
+    if len(inside) < p["min_caged_points"]:
+        return False, len(inside)
+    left, right = robot.left_pad.to(points), robot.right_pad.to(points)
+    closing = (right[:3, 3] - left[:3, 3]) / max(gap, 1e-9)
+    s = inside @ closing
+    extent = float(s.max() - s.min())
+    return gap - extent <= p["tight_tol"], len(inside)
+
+
+def axis_angle_of(points: torch.Tensor, axis: Sequence[float]) -> float:
+    return principal_axis_angle(points, axis)[0]
+
+
+def fold_half_pi(delta: float) -> float:
+    """|difference| of two axis angles (each defined mod π), in [0, π/2]."""
+    d = abs((delta + math.pi / 2) % math.pi - math.pi / 2)
+    return min(d, math.pi - d)
+
+
+def _hinge_angle(handle: torch.Tensor, hinge_point: Sequence[float], axis: Sequence[float]
+                 ) -> float:
+    a = torch.as_tensor(axis, dtype=handle.dtype)
+    a = a / a.norm()
+    e1, e2 = plane_basis(a)
+    v = handle - torch.as_tensor(hinge_point, dtype=handle.dtype)
+    return math.atan2(float(v @ e2), float(v @ e1))
+
+
+def _wrap_pi(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+# --------------------------------------------------------------------------------------------
+# Conditions
+
+
+class StageConditions:
+    """The condition checker; counts outcomes (met, invalid estimate …) in `stats`."""
+
+    def __init__(self, cfg: Any = None):
+        cfg = _to_dict(cfg)
+        self.source = cfg.pop("source", "vision")
+        if self.source not in ("vision", "sim"):
+            raise ValueError(f"conditions.source must be vision or sim, not {self.source!r}")
+        unknown = set(cfg) - set(DEFAULTS)
+        if unknown:
+            raise KeyError(f"unknown conditions {sorted(unknown)}; known: {sorted(DEFAULTS)}")
+        self.defaults = {}
+        for name, d in DEFAULTS.items():
+            given = _to_dict(cfg.get(name))
+            bad = set(given) - set(d)
+            if bad:
+                raise KeyError(f"unknown {name} parameters {sorted(bad)}; known: {sorted(d)}")
+            self.defaults[name] = {**d, **given}
+        self.stats: Counter = Counter()
+
+    def params(self, name: str, stage: Stage) -> dict[str, Any]:
+        if name not in self.defaults:
+            raise KeyError(f"unknown condition {name!r}; known: {sorted(self.defaults)}")
+        p = dict(self.defaults[name])
+        for key, value in stage.params.items():
+            if key not in p:
+                raise KeyError(f"unknown {name} parameter {key!r}; known: {sorted(p)}")
+            p[key] = value
+        return p
+
+    def evaluate(self, name: str, now: Scene | TruthSnapshot, start: Scene | TruthSnapshot,
+                 stage: Stage | str, robot: RobotState | None = None) -> Result:
+        stage = stage if isinstance(stage, Stage) else Stage(str(getattr(stage, "region", stage)))
+        p = self.params(name, stage)
+        kind = "sim" if isinstance(now, TruthSnapshot) else "vision"
+        if name == "place":
+            p["cage"] = self.defaults["grasp"]
+        fn: Callable[..., Result] = _CHECKS[kind][name]
+        result = fn(now, start, stage, robot, p)
+        self.stats[f"{name}/{kind}/{'met' if result.met else 'not_met'}"] += 1
+        if not result.valid:
+            self.stats[f"{name}/{kind}/invalid"] += 1
+        return result
+
+    def met(self, name: str, now: Scene | TruthSnapshot, start: Scene | TruthSnapshot,
+            stage: Stage | str, robot: RobotState | None = None) -> bool:
+        return self.evaluate(name, now, start, stage, robot).met
+
+
+def condition_met(name: str, now: Scene | TruthSnapshot, start: Scene | TruthSnapshot,
+                  stage: Stage | str, robot: RobotState | None = None, cfg: Any = None) -> bool:
+    """One-shot form of `StageConditions(cfg).met(...)`."""
+    return StageConditions(cfg).met(name, now, start, stage, robot)
+
+
+def _to_dict(cfg: Any) -> dict:
+    if cfg is None:
+        return {}
+    if isinstance(cfg, Mapping):
+        return dict(cfg)
+    from omegaconf import OmegaConf
+
+    return dict(OmegaConf.to_container(cfg, resolve=True))
+
+
+def _invalid(reason: str) -> Result:
+    return Result(False, float("nan"), False, reason)
+
+
+def _position(scene: Scene, label: str) -> torch.Tensor | None:
+    """Noise-free estimate on the CPU (the conditions are a few scalars), None if invalid."""
+    est = scene.estimate(label, noise=False)
+    return est.position.cpu() if est.valid else None
+
+
+# vision ---------------------------------------------------------------------------------------
+
+
+def _grasp_vision(now: Scene, start: Scene, stage: Stage, robot: RobotState | None, p) -> Result:
+    if robot is None:
+        raise ValueError("the vision grasp condition needs the robot's finger-pad poses")
+    z_now, z_start = _position(now, stage.label), _position(start, stage.label)
+    if z_now is None or z_start is None:
+        return _invalid("no target points")
+    rise = float(z_now[2] - z_start[2])
+    caged, n = is_caged(now.points(stage.label).cpu(), robot, p)
+    reason = f"rise {rise:.3f}, {n} points between the pads, caged={caged}"
+    return Result(rise > p["min_rise"] and caged, rise, True, reason)
+
+
+def _in_region(obj: torch.Tensor, target: torch.Tensor, p) -> tuple[bool, float]:
+    """Within `xy_tol` of the target in xy (or inside the world-axis box of half-sizes `xy_box`,
+    e.g. a bin compartment) and `dz_min` ≤ z − z_target ≤ `dz_max`."""
+    d = obj - target
+    dxy = float(d[:2].norm())
+    if p["xy_box"] is not None:
+        inside = bool((d[:2].abs() <= torch.as_tensor(p["xy_box"], dtype=d.dtype)).all())
+    else:
+        inside = dxy <= p["xy_tol"]
+    return inside and p["dz_min"] <= float(d[2]) <= p["dz_max"], dxy
+
+
+def _place_vision(now: Scene, start, stage: Stage, robot, p) -> Result:
+    if stage.held is None:
+        raise ValueError("place needs stage.held: the label of the object being placed")
+    obj, target = _position(now, stage.held), _position(now, stage.label)
+    if obj is None or target is None:
+        return _invalid("no object or target points")
+    inside, dxy = _in_region(obj, target, p)
+    released = True
+    if p["require_release"] and robot is not None:
+        released = not is_caged(now.points(stage.held).cpu(), robot, p["cage"])[0]
+    return Result(inside and released, dxy, True, f"dxy {dxy:.3f}, released={released}")
+
+
+def _displacement(now: torch.Tensor, start: torch.Tensor, direction) -> float:
+    d = now[:2] - start[:2]
+    if direction is None:
+        return float(d.norm())
+    u = torch.as_tensor(direction, dtype=d.dtype)[:2]
+    return float(d @ (u / u.norm()))
+
+
+def _push_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
+    a, b = _position(now, stage.label), _position(start, stage.label)
+    if a is None or b is None:
+        return _invalid("no target points")
+    moved = _displacement(a, b, p["direction"])
+    return Result(moved >= p["distance"], moved, True, f"moved {moved:.3f}")
+
+
+def _opening_vision(now: Scene, start: Scene, stage: Stage, p) -> tuple[float | None, str]:
+    """How far the door/drawer is from its reference (closed pose, or the stage start)."""
+    h_now, h_start = _position(now, stage.label), _position(start, stage.label)
+    if h_now is None or (h_start is None and p["closed_reference"] is None):
+        return None, "no handle points"
+    if p["joint"] == "prismatic":
+        axis = torch.as_tensor(p["hinge_axis"], dtype=h_now.dtype)
+        ref = (torch.as_tensor(p["closed_reference"], dtype=h_now.dtype)
+               if p["closed_reference"] is not None else h_start)
+        return abs(float((h_now - ref) @ (axis / axis.norm()))), "prismatic"
+    if p["hinge_point"] is None:
+        raise ValueError("revolute open/close from vision needs params.hinge_point")
+    angle = _hinge_angle(h_now, p["hinge_point"], p["hinge_axis"])
+    if p["closed_reference"] is not None:
+        ref_point = torch.as_tensor(p["closed_reference"], dtype=h_now.dtype)
+    else:
+        ref_point = h_start
+    ref = _hinge_angle(ref_point, p["hinge_point"], p["hinge_axis"])
+    return abs(_wrap_pi(angle - ref)), "revolute"
+
+
+def _open_vision(now, start, stage, robot, p) -> Result:
+    opening, how = _opening_vision(now, start, stage, p)
+    if opening is None:
+        return _invalid(how)
+    return Result(opening >= p["threshold"], opening, True, f"{how} opening {opening:.3f}")
+
+
+def _close_vision(now, start, stage, robot, p) -> Result:
+    opening, how = _opening_vision(now, start, stage, p)
+    if opening is None:
+        return _invalid(how)
+    if p["closed_reference"] is not None:
+        return Result(opening <= p["threshold"], opening, True, f"{how} opening {opening:.3f}")
+    return Result(opening >= p["threshold"], opening, True, f"{how} moved {opening:.3f}")
+
+
+def _turn_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
+    pts_now = now.points(stage.label)
+    if len(pts_now) < now.cfg.min_points:
+        return _invalid("no knob points")
+    angle = axis_angle_of(pts_now, p["axis"])
+    if p["zero_angle"] is not None:
+        ref = float(p["zero_angle"])
+    else:
+        pts_start = start.points(stage.label)
+        if len(pts_start) < start.cfg.min_points:
+            return _invalid("no knob points at stage start")
+        ref = axis_angle_of(pts_start, p["axis"])
+    turned = fold_half_pi(angle - ref)
+    return Result(turned >= p["threshold"], turned, True, f"turned {turned:.3f}")
+
+
+# sim ------------------------------------------------------------------------------------------
+
+
+def _grasp_sim(now: TruthSnapshot, start: TruthSnapshot, stage, robot, p) -> Result:
+    rise = float(now.positions[stage.label][2] - start.positions[stage.label][2])
+    grasped = now.grasped[stage.label]
+    return Result(rise > p["min_rise"] and grasped, rise, True, f"rise {rise:.3f}, {grasped=}")
+
+
+def _place_sim(now: TruthSnapshot, start, stage: Stage, robot, p) -> Result:
+    if stage.held is None:
+        raise ValueError("place needs stage.held: the label of the object being placed")
+    inside, dxy = _in_region(now.positions[stage.held], now.positions[stage.label], p)
+    released = not (p["require_release"] and now.grasped[stage.held])
+    return Result(inside and released, dxy, True, f"dxy {dxy:.3f}, released={released}")
+
+
+def _push_sim(now: TruthSnapshot, start: TruthSnapshot, stage, robot, p) -> Result:
+    moved = _displacement(now.positions[stage.label], start.positions[stage.label],
+                          p["direction"])
+    return Result(moved >= p["distance"], moved, True, f"moved {moved:.3f}")
+
+
+def _joint_change(now: TruthSnapshot, start: TruthSnapshot, stage: Stage, ref_key: str, p
+                  ) -> float | None:
+    label = p["joint_label"] or stage.label
+    if label not in now.joints:
+        return None
+    ref = p[ref_key] if p[ref_key] is not None else start.joints[label]
+    return abs(now.joints[label] - float(ref))
+
+
+def _open_sim(now, start, stage, robot, p) -> Result:
+    opening = _joint_change(now, start, stage, "closed_qpos", p)
+    if opening is None:
+        return _invalid("label has no joint")
+    return Result(opening >= p["threshold"], opening, True, f"opening {opening:.3f}")
+
+
+def _close_sim(now, start, stage, robot, p) -> Result:
+    opening = _joint_change(now, start, stage, "closed_qpos", p)
+    if opening is None:
+        return _invalid("label has no joint")
+    if p["closed_qpos"] is not None:
+        return Result(opening <= p["threshold"], opening, True, f"opening {opening:.3f}")
+    return Result(opening >= p["threshold"], opening, True, f"moved {opening:.3f}")
+
+
+def _turn_sim(now: TruthSnapshot, start: TruthSnapshot, stage: Stage, robot, p) -> Result:
+    turned = _joint_change(now, start, stage, "zero_qpos", p)
+    if turned is None:  # a free body: rotation about the axis between the two snapshots
+        rel = now.rotations[stage.label] @ start.rotations[stage.label].T
+        axis = torch.as_tensor(p["axis"], dtype=rel.dtype)
+        e1, e2 = plane_basis(axis / axis.norm())
+        v = rel @ e1
+        turned = abs(math.atan2(float(v @ e2), float(v @ e1)))
+    return Result(turned >= p["threshold"], turned, True, f"turned {turned:.3f}")
+
+
+_CHECKS: dict[str, dict[str, Callable[..., Result]]] = {
+    "vision": {"grasp": _grasp_vision, "place": _place_vision, "push": _push_vision,
+               "open": _open_vision, "close": _close_vision, "turn": _turn_vision},
+    "sim": {"grasp": _grasp_sim, "place": _place_sim, "push": _push_sim,
+            "open": _open_sim, "close": _close_sim, "turn": _turn_sim},
+}

@@ -1,0 +1,89 @@
+"""Motion settings, read from the `motion:` node of `conf/sequencer/default.yaml`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+
+@dataclass
+class MotionConfig:
+    mode: str = "plan"
+    """`plan` (IK → OMPL AIT* → joint-position controller) or `teleport` (IK → set joints)."""
+    planning_time: float = 2.0
+    """Upper bound (s) on one AIT* search; the official code allows 20 s."""
+    simplify_time: float = 0.02
+    stop_on_first_solution: bool = True
+    """AIT* is anytime; stopping at its first solution and simplifying keeps queries fast."""
+    batch_size: int = 100
+    """AIT* samples per batch."""
+    restart_time: float = 0.25
+    """First AIT* attempt's time limit (s); unsolved, it restarts with new samples and twice the
+    limit, until `planning_time` is spent (first-solution times are heavy-tailed). 0: one try."""
+    lazy_samples: bool = True
+    """Leave AIT*'s samples unchecked: the edge checks that reach them include them."""
+    resolution: float = 0.005
+    """OMPL state-validity resolution (fraction of the space's extent), as in the official code."""
+    max_step: float = 0.02
+    """Largest distance (m) any point of the robot moves between two checked states of a motion."""
+    margin: float = 0.01
+    """Clearance (m) the sphere model keeps from every cloud point; ≥ max_step / 2 makes a motion
+    valid between its checked states too."""
+    exact_margin: float = 0.0
+    """Clearance (m) the exact mesh check (FCL on the simulator's convex hulls) asks for."""
+    voxel_size: float = 0.02
+    """Cell (m) of the distance field; spheres near its error band are settled exactly."""
+    sphere_size: float = 0.05
+    """About how long (m) a stretch of link one fitted sphere covers."""
+    velocity_scale: float = 0.5
+    acceleration_scale: float = 0.5
+    """Fractions of the Panda's joint velocity/acceleration limits the trajectory may use."""
+    exact_goal: bool = True
+    """A goal the spheres reject but the exact meshes accept is reached by a final straight
+    approach checked with FCL (grasps close to the table need this)."""
+    ik_seeds: int = 12
+    ik_iterations: int = 100
+    yaw_symmetric: bool = True
+    """A parallel gripper grasps the same at yaw and yaw + π; try both."""
+    backoff_step: float = 0.01
+    backoff_max: float = 0.10
+    """A goal in collision moves back along the approach (then up) in these steps, this far."""
+    start_lift_max: float = 0.10
+    """A start in collision (e.g. right after a grasp) is first lifted up to this far."""
+    settle_steps: int = 30
+    joint_tolerance: float = 0.02
+    """Execution ends when every arm joint is this close (rad) to the goal, or after settling."""
+    grasp_offset: dict = field(default_factory=lambda: {"default": 0.03})
+    """Height (m) of the TCP above a grasp estimate, per task (short name) with a default."""
+    place_offset: dict = field(default_factory=lambda: {"default": 0.125})
+    device: str = "cpu"
+
+    @classmethod
+    def from_cfg(cls, cfg: Any = None) -> MotionConfig:
+        """Build from a Hydra/OmegaConf node, a mapping or an instance; unknown keys are errors."""
+        if cfg is None:
+            return cls()
+        if isinstance(cfg, cls):
+            return cfg
+        if not isinstance(cfg, Mapping):
+            from omegaconf import OmegaConf
+
+            cfg = OmegaConf.to_container(cfg, resolve=True)
+        names = {f.name for f in fields(cls)}
+        unknown = set(cfg) - names
+        if unknown:
+            raise KeyError(f"unknown motion keys {sorted(unknown)}; known: {sorted(names)}")
+        if cfg.get("mode", "plan") not in ("plan", "teleport"):
+            raise ValueError(f"motion.mode must be plan or teleport, not {cfg['mode']!r}")
+        kw = dict(cfg)
+        for key in ("grasp_offset", "place_offset"):
+            if key in kw:
+                kw[key] = {"default": cls.__dataclass_fields__[key].default_factory()["default"],
+                           **dict(kw[key])}
+        return cls(**kw)
+
+    def offset(self, kind: str, task: str | None = None) -> float:
+        """Height above the estimate for a `grasp` or `place` target of a task."""
+        table = self.grasp_offset if kind == "grasp" else self.place_offset
+        return float(table.get(task, table["default"])) if task else float(table["default"])

@@ -1,0 +1,334 @@
+"""Move the arm to a stage's target: IK, OMPL AIT* against the camera cloud, execution.
+
+One `Mover` per robot (its collision model is built once, about a second). Each call returns a
+`MoveOutcome` whatever happens: unreachable targets, goals or starts in collision, planner time
+outs and empty clouds are counted outcomes with a failure or fallback name, never exceptions.
+
+Fallbacks, in the order tried:
+- `exact_approach`: the spheres reject the goal but the simulator's hulls (FCL) accept it, as
+  for grasps close to the table: plan to a point backed off along the approach, then take the last
+  straight stretch checked exactly;
+- `backoff` / `lift`: the goal itself collides: move the target back along the approach axis, then
+  up, in `backoff_step`s up to `backoff_max` (what the official code does);
+- `exact_depart` / `start_lift`: the spheres reject the start (e.g. just after a grasp, close to
+  the table): lift the TCP straight up until they accept it, and plan from there; `exact_depart`
+  when FCL finds the start and the lift free, `start_lift` when the start truly touches something.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from psl_ms.sequencing.motion.collision import CollisionChecker
+from psl_ms.sequencing.motion.config import MotionConfig
+from psl_ms.sequencing.motion.execute import base_pose, execute_path, robot_state, teleport
+from psl_ms.sequencing.motion.ik import PandaIK, pose_to_matrix, top_down_pose
+from psl_ms.sequencing.motion.planner import JointPlanner, parameterize
+from psl_ms.sequencing.motion.robot_model import TCP_LINK, PandaModel, panda_urdf
+from psl_ms.sequencing.motion.scene import PointCloudScene
+
+FLIP = np.diag([-1.0, -1.0, 1.0, 1.0])  # half a turn about the TCP's approach axis
+
+
+@dataclass
+class Goal:
+    q: np.ndarray | None = None
+    """Goal of the search (free in the sphere model)."""
+    approach: np.ndarray | None = None
+    """With `exact_approach`: the true goal, a straight, exactly checked stretch beyond `q`."""
+    target: np.ndarray | None = None
+    """TCP pose (base frame) the goal reaches."""
+    fallback: str | None = None
+    failure: str | None = None
+    ik_solutions: int = 0
+
+    @property
+    def final(self) -> np.ndarray | None:
+        return self.approach if self.approach is not None else self.q
+
+
+@dataclass
+class MoveOutcome:
+    success: bool
+    mode: str
+    mp_time: float = 0.0
+    """Seconds spent deciding the motion: scene model, IK, search, simplification, timing."""
+    plan_time: float = 0.0
+    scene_time: float = 0.0
+    exec_time: float = 0.0
+    fallback: str | None = None
+    failure: str | None = None
+    """`unreachable`, `goal_in_collision`, `start_in_collision`, `timeout`, `empty_cloud`,
+    `tracking`, `invalid_input`, `planner_error`…; None on success."""
+    planner_status: str | None = None
+    checks: int = 0
+    checks_per_s: float = 0.0
+    steps: int = 0
+    joint_error: float = float("nan")
+    contacts: dict[str, int] = field(default_factory=dict)
+    goal: np.ndarray | None = None
+    path: np.ndarray | None = None
+
+    def info(self, prefix: str = "mp_") -> dict:
+        """Flat scalars for an env's `info`."""
+        skip = {"goal", "path", "contacts"}
+        out = {f"{prefix}{k}": v for k, v in asdict(self).items() if k not in skip}
+        out[f"{prefix}contacts"] = int(sum(self.contacts.values()))
+        return out
+
+
+class Mover:
+    """IK + planning + execution for one Panda, against the latest scene cloud."""
+
+    def __init__(self, cfg=None, robot_uid: str = "panda_wristcam", urdf_path: str | None = None,
+                 seed: int | None = None, model: PandaModel | None = None):
+        self.cfg = MotionConfig.from_cfg(cfg)
+        self.model = model or PandaModel(urdf_path or panda_urdf(robot_uid), self.cfg.sphere_size,
+                                         device=self.cfg.device)
+        self.ik = PandaIK(self.model, self.cfg.ik_seeds, self.cfg.ik_iterations, seed)
+        self.checker = CollisionChecker(self.model, None, self.cfg.margin, self.cfg.exact_margin,
+                                        max_step=self.cfg.max_step,
+                                        sphere_size=self.cfg.sphere_size)
+        self.planner = JointPlanner(self.checker, self.cfg.planning_time, self.cfg.simplify_time,
+                                    self.cfg.resolution, self.cfg.stop_on_first_solution, seed,
+                                    self.cfg.lazy_samples, self.cfg.batch_size,
+                                    self.cfg.restart_time)
+        self.base = np.eye(4)
+
+    # ------------------------------------------------------------------ scene
+    def to_base(self, points_world) -> np.ndarray:
+        pts = points_world.detach().cpu().numpy() if hasattr(points_world, "detach") \
+            else np.asarray(points_world)
+        pts = pts.reshape(-1, 3).astype(np.float64)
+        inv = np.linalg.inv(self.base)
+        return pts @ inv[:3, :3].T + inv[:3, 3]
+
+    def set_scene(self, points_world, base=None, finger: float | None = None,
+                  q: np.ndarray | None = None) -> float:
+        """Replace the obstacle cloud (world frame; leave out the target being grasped). While
+        holding an object, give the arm's configuration `q` so its points leave the cloud."""
+        start = time.perf_counter()
+        if base is not None:
+            self.base = pose_to_matrix(base)
+        if finger is not None and abs(finger - self.checker.finger) > 1e-4:
+            self.checker.set_finger(finger)
+        reach = float(self.checker._radii.max()) + self.cfg.margin
+        points = self.to_base(points_world)
+        points = points[self.checker.within_reach(points)]
+        scene = PointCloudScene(points, self.cfg.voxel_size, reach)
+        self.checker.set_scene(scene, q)
+        return time.perf_counter() - start
+
+    def hold(self, points_world, q: np.ndarray) -> None:
+        """The object these points belong to is now in the hand at configuration `q`."""
+        self.checker.attach(self.to_base(points_world), q)
+
+    def release(self) -> None:
+        self.checker.detach()
+
+    # ------------------------------------------------------------------ goals
+    def tcp_pose(self, q: np.ndarray) -> np.ndarray:
+        return self.model.link_pose(q, TCP_LINK, self.checker.finger)[0]
+
+    def grasp_target(self, position_world, yaw: float, kind: str = "grasp",
+                     task: str | None = None, offset: float | None = None) -> np.ndarray:
+        """Top-down TCP pose (world) `offset` above an estimate (the task's, by default)."""
+        dz = self.cfg.offset(kind, task) if offset is None else float(offset)
+        p = np.asarray(position_world, dtype=np.float64).reshape(3) + [0.0, 0.0, dz]
+        return top_down_pose(p, yaw)
+
+    def _solutions(self, target: np.ndarray, q_start: np.ndarray, count: int) -> list[np.ndarray]:
+        variants = [target, target @ FLIP] if self.cfg.yaw_symmetric else [target]
+        sols = [q for t in variants for q in self.ik.solve(t, q_start, self.checker.finger, count)]
+        return sorted(sols, key=lambda q: float(np.abs(q - q_start).sum()))
+
+    def select_goal(self, target: np.ndarray, q_start: np.ndarray) -> Goal:
+        """The nearest free IK solution for a base-frame TCP target, with fallbacks."""
+        shoulder = self.model.joints["panda_joint2"].origin[:3, 3] + \
+            self.model.joints["panda_joint1"].origin[:3, 3]
+        if np.linalg.norm(target[:3, 3] - shoulder) > self.model.tcp_reach + self.cfg.backoff_max:
+            return Goal(failure="unreachable")
+        seen = 0
+        for count in (2, self.cfg.ik_seeds):
+            sols = self._solutions(target, q_start, count)
+            seen += len(sols)
+            free = [q for q in sols if self.checker.valid_one(q)]
+            if free:
+                return Goal(free[0], None, target, None, None, seen)
+        steps = np.arange(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1)
+        back = -target[:3, 2]
+        if self.cfg.exact_goal:
+            for q in sols:
+                if not self.checker.exact_valid(q)[0]:
+                    continue
+                for k in steps:
+                    pre_target = target.copy()
+                    pre_target[:3, 3] += back * k * self.cfg.backoff_step
+                    pre = self.ik.solve_one(pre_target, q, self.checker.finger)
+                    if pre is not None and self.checker.valid_one(pre) \
+                            and self.checker.exact_motion_valid(pre, q):
+                        return Goal(pre, q, target, "exact_approach", None, seen)
+        directions = [("backoff", back)]
+        if abs(back @ [0.0, 0.0, 1.0]) < 0.99:
+            directions.append(("lift", np.array([0.0, 0.0, 1.0])))
+        for name, direction in directions:
+            for k in steps:
+                shifted = target.copy()
+                shifted[:3, 3] += direction * k * self.cfg.backoff_step
+                sols = self._solutions(shifted, q_start, self.cfg.ik_seeds)
+                seen += len(sols)
+                free = [q for q in sols if self.checker.valid_one(q)]
+                if free:
+                    return Goal(free[0], None, shifted, name, None, seen)
+        return Goal(failure="goal_in_collision" if seen else "unreachable", ik_solutions=seen)
+
+    def escape_start(self, q_start: np.ndarray) -> tuple[np.ndarray | None, str]:
+        """A free configuration straight above a start the spheres reject: `exact_depart` when
+        the hulls accept the start and the lift (checked with FCL), else `start_lift` (the start
+        truly touches something; the lift is the way out)."""
+        tcp = self.tcp_pose(q_start)
+        exact = self.cfg.exact_goal and bool(self.checker.exact_valid(q_start)[0])
+        n = int(round(self.cfg.start_lift_max / self.cfg.backoff_step))
+        for k in range(1, n + 1):
+            up = tcp.copy()
+            up[2, 3] += k * self.cfg.backoff_step
+            q = self.ik.solve_one(up, q_start, self.checker.finger)
+            if q is None or not self.checker.valid_one(q):
+                continue
+            if exact and self.checker.exact_motion_valid(q_start, q):
+                return q, "exact_depart"
+            return q, "start_lift"
+        return None, "start_lift"
+
+    def joint_goal(self, q_goal: np.ndarray) -> Goal:
+        """A joint-space goal, with the exact-approach fallback when only the hulls accept it."""
+        q_goal = np.asarray(q_goal, dtype=np.float64).reshape(7)
+        target = self.tcp_pose(q_goal)
+        if self.checker.valid_one(q_goal):
+            return Goal(q_goal, None, target)
+        if self.cfg.exact_goal and self.checker.exact_valid(q_goal)[0]:
+            steps = int(round(self.cfg.backoff_max / self.cfg.backoff_step))
+            for k in range(1, steps + 1):
+                pre_target = target.copy()
+                pre_target[:3, 3] -= target[:3, 2] * k * self.cfg.backoff_step
+                pre = self.ik.solve_one(pre_target, q_goal, self.checker.finger)
+                if pre is not None and self.checker.valid_one(pre) \
+                        and self.checker.exact_motion_valid(pre, q_goal):
+                    return Goal(pre, q_goal, target, "exact_approach")
+        return Goal(failure="goal_in_collision")
+
+    # ------------------------------------------------------------------ plans
+    def plan_joints(self, q_start: np.ndarray, q_goal: np.ndarray) -> MoveOutcome:
+        """Plan (no execution) between two configurations."""
+        q_goal = np.asarray(q_goal, dtype=np.float64).reshape(-1)
+        if q_goal.shape != (7,) or not np.isfinite(q_goal).all():
+            return MoveOutcome(False, "plan", failure="invalid_input")
+        return self.plan(q_start, None, self.joint_goal(q_goal))[0]
+
+    def plan(self, q_start: np.ndarray, target: np.ndarray | None,
+             goal: Goal | None = None) -> tuple[MoveOutcome, Goal]:
+        """Plan (no execution) from a configuration to a base-frame TCP target (or a goal)."""
+        t0 = time.perf_counter()
+        checks0, ctime0 = self.checker.checks, self.checker.check_time
+        q_start = np.asarray(q_start, dtype=np.float64).reshape(-1)
+
+        def result(success: bool, failure=None, fallback=None, goal=None, path=None,
+                   status=None, plan_time=0.0) -> tuple[MoveOutcome, Goal]:
+            goal = goal or Goal()
+            checks = self.checker.checks - checks0
+            ctime = self.checker.check_time - ctime0
+            out = MoveOutcome(success, self.cfg.mode, time.perf_counter() - t0, plan_time,
+                              fallback=fallback, failure=failure, planner_status=status,
+                              checks=checks, checks_per_s=checks / ctime if ctime > 0 else 0.0,
+                              goal=goal.final, path=path)
+            return out, goal
+
+        if q_start.shape != (7,) or not np.isfinite(q_start).all():
+            return result(False, "invalid_input")
+        if goal is None:
+            target = np.asarray(target, dtype=np.float64)
+            if target.shape != (4, 4) or not np.isfinite(target).all():
+                return result(False, "invalid_input")
+            goal = self.select_goal(target, q_start)
+        if goal.failure:
+            return result(False, goal.failure, goal=goal)
+        fallback = goal.fallback
+        prefix = [q_start]
+        start = q_start
+        if not self.checker.valid_one(q_start):
+            start, how = self.escape_start(q_start)
+            if start is None:
+                return result(False, "start_in_collision", fallback, goal)
+            prefix.append(start)
+            fallback = ",".join(f for f in (fallback, how) if f)
+        planned = self.planner.plan(start, goal.q)
+        if not planned.success:
+            failure = {"timeout": "timeout", "start_invalid": "start_in_collision",
+                       "goal_invalid": "goal_in_collision"}.get(planned.status, "planner_error")
+            return result(False, failure, fallback, goal, status=planned.status,
+                          plan_time=planned.plan_time)
+        path = np.concatenate([np.array(prefix[:-1]).reshape(-1, 7), planned.path])
+        if goal.approach is not None:
+            path = np.concatenate([path, goal.approach[None]])
+        return result(True, None, fallback, goal, path, planned.status, planned.plan_time)
+
+    def move_to_pose(self, env, target_world, cloud=None, allowed=(),
+                     execute: bool = True) -> MoveOutcome:
+        """Move env 0's TCP to a world-frame pose (4×4 or 7-vector), avoiding `cloud`."""
+        t0 = time.perf_counter()
+        q_start, finger = robot_state(env)
+        scene_time = 0.0
+        self.base = base_pose(env)
+        if cloud is not None:
+            scene_time = self.set_scene(cloud, finger=finger, q=q_start)
+        elif abs(finger - self.checker.finger) > 1e-4:
+            self.checker.set_finger(finger)
+        if len(self.checker.scene) == 0 and self.cfg.mode == "plan":
+            return MoveOutcome(False, "plan", time.perf_counter() - t0, scene_time=scene_time,
+                               failure="empty_cloud")
+        try:
+            target = np.linalg.inv(self.base) @ pose_to_matrix(target_world)
+        except Exception:
+            return MoveOutcome(False, self.cfg.mode, failure="invalid_input")
+        out, goal = self.plan(q_start, target) if self.cfg.mode == "plan" \
+            else self._teleport_goal(q_start, target)
+        out.scene_time = scene_time
+        out.mp_time += scene_time
+        if not out.success or not execute:
+            return out
+        if self.cfg.mode == "teleport":
+            teleport(env, goal.final)
+            out.joint_error = float(np.abs(robot_state(env)[0] - goal.final).max())
+            return out
+        traj = parameterize(out.path, self.model.velocity_limits * self.cfg.velocity_scale,
+                            self.model.acceleration_limits * self.cfg.acceleration_scale,
+                            float(env.unwrapped.control_timestep))
+        out.mp_time = time.perf_counter() - t0
+        run = execute_path(env, traj.positions[1:] if len(traj.positions) > 1 else traj.positions,
+                           self.cfg.settle_steps, self.cfg.joint_tolerance, allowed)
+        out.exec_time, out.steps, out.joint_error = run.exec_time, run.steps, run.joint_error
+        out.contacts = run.contacts
+        if not run.success:
+            out.success, out.failure = False, run.failure
+        return out
+
+    def _teleport_goal(self, q_start: np.ndarray, target: np.ndarray) -> tuple[MoveOutcome, Goal]:
+        t0 = time.perf_counter()
+        goal = self.select_goal(target, q_start)
+        out = MoveOutcome(goal.failure is None, "teleport", time.perf_counter() - t0,
+                          fallback=goal.fallback, failure=goal.failure, goal=goal.final)
+        return out, goal
+
+    def move_to(self, env, position_world, yaw: float = 0.0, kind: str = "grasp",
+                task: str | None = None, cloud=None, allowed=(), offset: float | None = None,
+                execute: bool = True) -> MoveOutcome:
+        """Top-down to `offset` above an estimated position (world), turned by `yaw`."""
+        try:
+            target = self.grasp_target(position_world, float(yaw), kind, task, offset)
+        except Exception:
+            return MoveOutcome(False, self.cfg.mode, failure="invalid_input")
+        return self.move_to_pose(env, target, cloud, allowed, execute)
+

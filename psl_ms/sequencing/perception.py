@@ -1,0 +1,447 @@
+"""RGB-D perception for the Sequencing module: camera depth → cleaned world point cloud → poses.
+
+The paper's Appendix C pipeline, from the global cameras only: back-project each camera's depth
+with its calibration, crop to the workspace, 5 mm voxel downsampling, statistical outlier removal
+(20 neighbours, std ratio 2.0), robot points removed by the robot's mask, target position = mean of
+the target's points, yaw from the points' principal axis. Back-projection and voxelisation run
+batched in torch on the configured device; neighbour search uses a k-d tree on CPU and chunked
+`cdist` elsewhere.
+
+Every point carries a bit mask of what it belongs to (bit 0 the robot, bit k+1 the k-th label), so
+label clouds, the robot-free scene cloud and "the scene without the held object" are all views of
+one voxelised cloud.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+import torch
+
+from psl_ms.sequencing.segmentation import ROBOT_BIT, label_bit, make_segmenter
+
+MAX_LABELS = 62
+
+
+@dataclass
+class PerceptionConfig:
+    cameras: tuple[str, ...] = ("global_left", "global_right")
+    workspace: tuple[tuple[float, float], ...] = ((-0.8, 0.8), (-0.8, 0.8), (-0.02, 1.2))
+    """Crop box, world (x, y, z) bounds in metres; keeps the table top, drops the floor."""
+    voxel_size: float = 0.005
+    outlier_neighbors: int = 20
+    outlier_std_ratio: float = 2.0
+    min_points: int = 5
+    """A target with fewer points than this after cleaning gets no estimate (confidence 0)."""
+    full_confidence_points: int = 50
+    position_estimator: str = "mean"
+    """`mean` (the paper) or `bbox` (centre of the 2nd–98th percentile box of the points)."""
+    pose_noise_sigma: float = 0.0
+    """Std of zero-mean Gaussian noise added to each position estimate (paper Table 4)."""
+    noise_seed: int | None = None
+    max_depth: float = 10.0
+    segmentation: dict = field(default_factory=lambda: {"backend": "sim"})
+
+    def __post_init__(self):
+        if self.position_estimator not in ("mean", "bbox"):
+            raise ValueError(f"position_estimator must be mean or bbox, "
+                             f"not {self.position_estimator!r}")
+
+    @classmethod
+    def from_cfg(cls, cfg: Any = None) -> PerceptionConfig:
+        """Build from a Hydra/OmegaConf node, a mapping or an instance; unknown keys are errors."""
+        if cfg is None:
+            return cls()
+        if isinstance(cfg, cls):
+            return cfg
+        if not isinstance(cfg, Mapping):
+            from omegaconf import OmegaConf
+
+            cfg = OmegaConf.to_container(cfg, resolve=True)
+        names = {f.name for f in fields(cls)}
+        unknown = set(cfg) - names
+        if unknown:
+            raise KeyError(f"unknown perception keys {sorted(unknown)}; known: {sorted(names)}")
+        kw = dict(cfg)
+        if "cameras" in kw:
+            kw["cameras"] = tuple(kw["cameras"])
+        if "workspace" in kw:
+            kw["workspace"] = tuple(tuple(float(v) for v in b) for b in kw["workspace"])
+        if "segmentation" in kw:
+            kw["segmentation"] = dict(kw["segmentation"] or {})
+        return cls(**kw)
+
+
+@dataclass
+class Estimate:
+    """A label's pose estimate; `valid` is False (position NaN) when the mask was empty or tiny."""
+
+    position: torch.Tensor
+    yaw: float
+    confidence: float
+    n_points: int
+    yaw_confidence: float = 0.0
+    """1 - λ₂/λ₁ of the xy covariance: 0 for a round or square footprint, where yaw is arbitrary."""
+
+    @property
+    def valid(self) -> bool:
+        return self.confidence > 0
+
+
+# --------------------------------------------------------------------------------------------
+# Geometry (pure torch, batched)
+
+
+def depth_to_camera(depth: torch.Tensor, intrinsic: torch.Tensor) -> torch.Tensor:
+    """[B, H, W] metric z-depth → [B, H, W, 3] OpenCV camera-frame points (pixel centres)."""
+    b, h, w = depth.shape
+    v, u = torch.meshgrid(torch.arange(h, device=depth.device, dtype=depth.dtype) + 0.5,
+                          torch.arange(w, device=depth.device, dtype=depth.dtype) + 0.5,
+                          indexing="ij")
+    fx, fy = intrinsic[:, 0, 0].view(b, 1, 1), intrinsic[:, 1, 1].view(b, 1, 1)
+    cx, cy = intrinsic[:, 0, 2].view(b, 1, 1), intrinsic[:, 1, 2].view(b, 1, 1)
+    x = (u - cx) / fx * depth
+    y = (v - cy) / fy * depth
+    return torch.stack([x, y, depth], dim=-1)
+
+
+def camera_to_world(points: torch.Tensor, extrinsic_cv: torch.Tensor) -> torch.Tensor:
+    """[B, N, 3] camera points → world, with `extrinsic_cv` [B, 3, 4] mapping world → camera."""
+    rot, trans = extrinsic_cv[:, :3, :3], extrinsic_cv[:, :3, 3]
+    return (points - trans[:, None]) @ rot
+
+
+def backproject(depth_raw: torch.Tensor, intrinsic: torch.Tensor, extrinsic_cv: torch.Tensor,
+                depth_scale: float = 1e-3, max_depth: float = 10.0
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+    """ManiSkill depth ([B, H, W, 1] int16 mm) → world points [B, H·W, 3] and validity [B, H·W].
+
+    Pixels with no geometry (depth 0) or beyond `max_depth` are invalid.
+    """
+    depth = depth_raw[..., 0].to(torch.float32) * depth_scale
+    cam = depth_to_camera(depth, intrinsic.to(depth))
+    b = depth.shape[0]
+    world = camera_to_world(cam.reshape(b, -1, 3), extrinsic_cv.to(depth))
+    valid = ((depth > 0) & (depth < max_depth)).reshape(b, -1)
+    return world, valid
+
+
+def in_box(points: torch.Tensor, bounds: Sequence[Sequence[float]]) -> torch.Tensor:
+    lo = torch.tensor([b[0] for b in bounds], device=points.device, dtype=points.dtype)
+    hi = torch.tensor([b[1] for b in bounds], device=points.device, dtype=points.dtype)
+    return ((points >= lo) & (points <= hi)).all(dim=-1)
+
+
+def voxel_downsample(points: torch.Tensor, voxel: float, groups: torch.Tensor | None = None,
+                     origin: torch.Tensor | None = None
+                     ) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Average the points of each occupied voxel; points of different `groups` never merge.
+
+    Returns the voxel centroids [M, 3] and each centroid's group [M] (None if no groups).
+    """
+    if len(points) == 0:
+        return points, groups
+    lo = points.min(0).values if origin is None else origin.to(points)
+    idx = torch.floor((points - lo) / voxel).long()
+    idx = idx - idx.min(0).values
+    dims = idx.max(0).values + 1
+    key = (idx[:, 0] * dims[1] + idx[:, 1]) * dims[2] + idx[:, 2]
+    n_vox = int(dims.prod())
+    if groups is not None:
+        group_values, group_idx = torch.unique(groups, return_inverse=True)
+        key = group_idx * n_vox + key
+    uniq, inverse = torch.unique(key, return_inverse=True)
+    counts = torch.zeros(len(uniq), device=points.device, dtype=points.dtype)
+    counts.index_add_(0, inverse, torch.ones_like(points[:, 0]))
+    sums = torch.zeros(len(uniq), 3, device=points.device, dtype=points.dtype)
+    sums.index_add_(0, inverse, points)
+    out_groups = None
+    if groups is not None:
+        out_groups = group_values[torch.div(uniq, n_vox, rounding_mode="floor")]
+    return sums / counts[:, None], out_groups
+
+
+def knn_mean_distance(points: torch.Tensor, k: int, chunk: int = 2048) -> torch.Tensor:
+    """Mean distance of each point to its k nearest other points."""
+    if points.device.type == "cpu":
+        from scipy.spatial import cKDTree
+
+        pts = points.detach().numpy().astype(np.float64)
+        dist, _ = cKDTree(pts).query(pts, k=k + 1)
+        return torch.from_numpy(dist[:, 1:].mean(1)).to(points.dtype)
+    out = []
+    for start in range(0, len(points), chunk):
+        d = torch.cdist(points[start:start + chunk], points)
+        out.append(d.topk(k + 1, largest=False).values[:, 1:].mean(1))
+    return torch.cat(out)
+
+
+def statistical_outlier_mask(points: torch.Tensor, neighbors: int = 20, std_ratio: float = 2.0
+                             ) -> torch.Tensor:
+    """Open3D-style statistical outlier removal: keep points whose mean distance to their
+    neighbours is within mean + std_ratio·std of all such distances. Small clouds use fewer
+    neighbours; clouds of under 3 points are kept whole."""
+    n = len(points)
+    if n < 3:
+        return torch.ones(n, dtype=torch.bool, device=points.device)
+    d = knn_mean_distance(points, min(neighbors, n - 1))
+    return d <= d.mean() + std_ratio * d.std()
+
+
+def principal_axis_angle(points: torch.Tensor, axis: Sequence[float] = (0.0, 0.0, 1.0)
+                         ) -> tuple[float, float]:
+    """Angle of the points' principal axis in the plane normal to `axis`, in (-π/2, π/2], and its
+    anisotropy 1 - λ₂/λ₁ (0: no preferred direction). For axis z the angle is the yaw from +x."""
+    a = torch.as_tensor(axis, dtype=points.dtype, device=points.device)
+    a = a / a.norm()
+    e1, e2 = plane_basis(a)
+    q = points - points.mean(0)
+    uv = torch.stack([q @ e1, q @ e2], dim=1)
+    if len(uv) < 2:
+        return 0.0, 0.0
+    cov = uv.T @ uv / len(uv)
+    evals, evecs = torch.linalg.eigh(cov)
+    major = evecs[:, 1]
+    angle = math.atan2(float(major[1]), float(major[0]))
+    angle = wrap_half_pi(angle)
+    lam2, lam1 = float(evals[0]), float(evals[1])
+    anisotropy = 0.0 if lam1 <= 0 else 1.0 - max(lam2, 0.0) / lam1
+    return angle, anisotropy
+
+
+def plane_basis(axis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Right-handed orthonormal (e1, e2) spanning the plane normal to `axis`; (x, y) for axis z."""
+    ref = torch.tensor([1.0, 0.0, 0.0], dtype=axis.dtype, device=axis.device)
+    if abs(float(axis @ ref)) > 0.9:
+        ref = torch.tensor([0.0, 1.0, 0.0], dtype=axis.dtype, device=axis.device)
+    e1 = ref - (ref @ axis) * axis
+    e1 = e1 / e1.norm()
+    return e1, torch.linalg.cross(axis, e1)
+
+
+def wrap_half_pi(angle: float) -> float:
+    """An axis direction (defined up to sign) as an angle in (-π/2, π/2]."""
+    angle = (angle + math.pi / 2) % math.pi - math.pi / 2
+    return math.pi / 2 if math.isclose(angle, -math.pi / 2) else angle
+
+
+# --------------------------------------------------------------------------------------------
+# Scene
+
+
+class Scene:
+    """One environment's cleaned point cloud at one instant, with per-point membership bits."""
+
+    def __init__(self, cloud: torch.Tensor, bits: torch.Tensor, labels: Sequence[str],
+                 cfg: PerceptionConfig, generator: torch.Generator | None = None,
+                 stats: Counter | None = None, complete: bool = True):
+        self.cloud = cloud
+        """Voxelised points [N, 3] of everything seen in the workspace (robot included)."""
+        self.bits = bits
+        self.complete = complete
+        """False when only labelled and robot points were kept (no scene cloud)."""
+        self.labels = list(labels)
+        self.cfg = cfg
+        self._generator = generator
+        self.stats = stats if stats is not None else Counter()
+        self._label_points: dict[str, torch.Tensor] = {}
+        self._inlier: torch.Tensor | None = None
+
+    @property
+    def inlier(self) -> torch.Tensor:
+        """Scene-level outlier test over the non-robot points (robot points marked True)."""
+        if self._inlier is None:
+            if not self.complete:
+                raise RuntimeError("observed with scene_cloud=False: only label points kept")
+            inlier = torch.ones(len(self.cloud), dtype=torch.bool, device=self.cloud.device)
+            not_robot = (self.bits & ROBOT_BIT) == 0
+            inlier[not_robot] = statistical_outlier_mask(
+                self.cloud[not_robot], self.cfg.outlier_neighbors, self.cfg.outlier_std_ratio)
+            self._inlier = inlier
+        return self._inlier
+
+    @classmethod
+    def from_points(cls, labelled: Mapping[str, torch.Tensor], cfg: Any = None,
+                    robot: torch.Tensor | None = None, other: torch.Tensor | None = None,
+                    generator: torch.Generator | None = None) -> Scene:
+        """A Scene from already-clean point sets (label → [N, 3]), e.g. from another sensor."""
+        cfg = PerceptionConfig.from_cfg(cfg)
+        labels = list(labelled)
+        clouds, bits = [], []
+        for k, label in enumerate(labels):
+            clouds.append(torch.as_tensor(labelled[label], dtype=torch.float32).reshape(-1, 3))
+            bits.append(torch.full((len(clouds[-1]),), label_bit(k), dtype=torch.long))
+        for extra, bit in ((robot, ROBOT_BIT), (other, 0)):
+            if extra is not None:
+                clouds.append(torch.as_tensor(extra, dtype=torch.float32).reshape(-1, 3))
+                bits.append(torch.full((len(clouds[-1]),), bit, dtype=torch.long))
+        cloud = torch.cat(clouds) if clouds else torch.zeros(0, 3)
+        bit = torch.cat(bits) if bits else torch.zeros(0, dtype=torch.long)
+        return cls(cloud, bit, labels, cfg, generator)
+
+    def _bit(self, label: str) -> int:
+        try:
+            return label_bit(self.labels.index(label))
+        except ValueError:
+            raise KeyError(f"label {label!r} not in the scene's labels {self.labels}") from None
+
+    def mask(self, label: str) -> torch.Tensor:
+        return (self.bits & self._bit(label)) != 0
+
+    def points(self, label: str) -> torch.Tensor:
+        """The label's points, voxelised and outlier-filtered on their own (cached)."""
+        if label not in self._label_points:
+            pts = self.cloud[self.mask(label)]
+            keep = statistical_outlier_mask(pts, self.cfg.outlier_neighbors,
+                                            self.cfg.outlier_std_ratio)
+            self._label_points[label] = pts[keep]
+        return self._label_points[label]
+
+    @property
+    def scene_cloud(self) -> torch.Tensor:
+        """Every cleaned point that is not the robot's: what the arm must not hit."""
+        return self.cloud[self.inlier & ((self.bits & ROBOT_BIT) == 0)]
+
+    @property
+    def robot_cloud(self) -> torch.Tensor:
+        return self.cloud[(self.bits & ROBOT_BIT) != 0]
+
+    def cloud_without(self, *labels: str) -> torch.Tensor:
+        """The scene cloud minus some labels' points (e.g. the grasped object)."""
+        drop = ROBOT_BIT
+        for label in labels:
+            drop |= self._bit(label)
+        return self.cloud[self.inlier & ((self.bits & drop) == 0)]
+
+    def estimate(self, label: str, noise: bool = True) -> Estimate:
+        """Position (mean of the label's points), yaw (principal axis in xy) and confidence.
+
+        An empty or tiny mask gives confidence 0 and a NaN position, counted in `stats`; noise of
+        `pose_noise_sigma` is added to valid positions unless `noise` is False.
+        """
+        pts = self.points(label)
+        n = len(pts)
+        if n < max(self.cfg.min_points, 1):
+            self.stats["empty_mask" if n == 0 else "tiny_mask"] += 1
+            nan = torch.full((3,), float("nan"), device=self.cloud.device)
+            return Estimate(nan, 0.0, 0.0, n)
+        if self.cfg.position_estimator == "bbox":
+            lo = torch.quantile(pts, 0.02, dim=0)
+            hi = torch.quantile(pts, 0.98, dim=0)
+            position = (lo + hi) / 2
+        else:
+            position = pts.mean(0)
+        if noise and self.cfg.pose_noise_sigma > 0:
+            position = position + self.cfg.pose_noise_sigma * torch.randn(
+                3, generator=self._generator, device="cpu").to(position)
+        yaw, yaw_conf = principal_axis_angle(pts)
+        confidence = min(1.0, n / max(self.cfg.full_confidence_points, 1))
+        return Estimate(position, yaw, confidence, n, yaw_conf)
+
+
+# --------------------------------------------------------------------------------------------
+# Perceiver
+
+
+class Perceiver:
+    """Turns ManiSkill observations of the global cameras into Scenes."""
+
+    def __init__(self, cfg: Any = None, device: str | torch.device = "cpu"):
+        self.cfg = PerceptionConfig.from_cfg(cfg)
+        self.device = torch.device(device)
+        self.segmenter = make_segmenter(self.cfg.segmentation, self.device)
+        self.generator = torch.Generator()
+        if self.cfg.noise_seed is not None:
+            self.generator.manual_seed(self.cfg.noise_seed)
+        self.stats: Counter = Counter()
+
+    def observe(self, obs: Mapping, vocabulary_ids: Mapping[str, Sequence[int]],
+                robot_ids: Sequence[int], env_idx: int = 0, scene_cloud: bool = True) -> Scene:
+        """The Scene of one environment of a (possibly batched) observation.
+
+        `scene_cloud=False` keeps only labelled and robot points: enough for estimates and stage
+        conditions, and much cheaper than the whole table.
+        """
+        return self.observe_batch(obs, vocabulary_ids, robot_ids, [env_idx], scene_cloud)[0]
+
+    def observe_batch(self, obs: Mapping, vocabulary_ids: Mapping[str, Sequence[int]],
+                      robot_ids: Sequence[int], env_idx: Sequence[int] | None = None,
+                      scene_cloud: bool = True) -> list[Scene]:
+        """Scenes of several environments (all by default), back-projected and voxelised as one
+        batch."""
+        labels = list(vocabulary_ids)
+        if len(labels) > MAX_LABELS:
+            raise ValueError(f"at most {MAX_LABELS} labels per scene, got {len(labels)}")
+        sensor_data, sensor_param = obs["sensor_data"], obs["sensor_param"]
+        missing = [c for c in self.cfg.cameras if c not in sensor_data]
+        if missing:
+            raise KeyError(f"cameras {missing} not in the observation; it has "
+                           f"{sorted(sensor_data)} (obs_mode needs depth + segmentation/rgb)")
+        all_pts, all_valid, all_bits = [], [], []
+        for cam in self.cfg.cameras:
+            images = {k: _select(v, env_idx).to(self.device) for k, v in sensor_data[cam].items()}
+            param = {k: _select(v, env_idx).to(self.device) for k, v in sensor_param[cam].items()}
+            pts, valid = backproject(images["depth"], param["intrinsic_cv"],
+                                     param["extrinsic_cv"], max_depth=self.cfg.max_depth)
+            bits = self.segmenter.bits(images, labels, vocabulary_ids, robot_ids)
+            all_pts.append(pts)
+            all_valid.append(valid)
+            all_bits.append(bits.reshape(bits.shape[0], -1))
+        pts, valid, bits = torch.cat(all_pts, 1), torch.cat(all_valid, 1), torch.cat(all_bits, 1)
+        valid &= in_box(pts, self.cfg.workspace)
+        if not scene_cloud:
+            valid &= bits != 0
+        n_env = pts.shape[0]
+        env_of = torch.arange(n_env, device=self.device)[:, None].expand_as(valid)
+        origin = torch.tensor([b[0] for b in self.cfg.workspace], device=self.device)
+        # One voxelisation for all envs: env index and membership bits keep groups apart.
+        bit_values, bit_idx = torch.unique(bits[valid], return_inverse=True)
+        n_bits = max(len(bit_values), 1)
+        group = env_of[valid] * n_bits + bit_idx
+        vox, vox_group = voxel_downsample(pts[valid], self.cfg.voxel_size, group, origin)
+        vox_env = torch.div(vox_group, n_bits, rounding_mode="floor")
+        vox_bits = bit_values[vox_group - vox_env * n_bits]
+        scenes = []
+        for e in range(n_env):
+            sel = vox_env == e
+            scenes.append(Scene(vox[sel], vox_bits[sel], labels, self.cfg, self.generator,
+                                self.stats, complete=scene_cloud))
+        return scenes
+
+
+def _select(value: torch.Tensor, env_idx: Sequence[int] | None) -> torch.Tensor:
+    value = torch.as_tensor(value)
+    if env_idx is None:
+        return value
+    if len(env_idx) == 1:
+        return value[env_idx[0]:env_idx[0] + 1]
+    return value[list(env_idx)]
+
+
+def capture_cameras(env: Any, cameras: Sequence[str],
+                    textures: Sequence[str] = ("rgb", "depth", "segmentation")) -> dict:
+    """Render only some cameras, whatever the env's obs_mode, in the layout of a ManiSkill
+    observation (`{"sensor_data": …, "sensor_param": …}`). Lets a policy run on state or wrist
+    images while the global cameras render only when the Sequencing module looks."""
+    u = getattr(env, "unwrapped", env)
+    missing = [c for c in cameras if c not in u.scene.sensors]
+    if missing:
+        raise KeyError(f"cameras {missing} not in the env; it has {sorted(u.scene.sensors)}")
+    for obj in u._hidden_objects:
+        obj.hide_visual()
+    u.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+    for name in cameras:
+        u.scene.sensors[name].capture()
+    data, params = {}, {}
+    for name in cameras:
+        sensor = u.scene.sensors[name]
+        data[name] = sensor.get_obs(rgb="rgb" in textures, depth="depth" in textures,
+                                    position="position" in textures,
+                                    segmentation="segmentation" in textures)
+        params[name] = sensor.get_params()
+    return {"sensor_data": data, "sensor_param": params}

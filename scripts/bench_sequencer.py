@@ -1,0 +1,335 @@
+"""Benchmark our planner (OMPL AIT* on the sphere model) against mplib, ManiSkill's planner.
+
+Both get the same start/goal queries and the same scene point cloud (sampled from the
+simulator's collision shapes, world frame, robot left out) in one run. Scenes: ManiSkill's
+PickCube table with a wall between start and goal and a block beside it, plus, when they are
+registered, this project's task scenes (`--tasks`). Every query's start and goal are free in the
+exact model (FCL on the simulator's hulls, with `--clearance`). Each successful path is then run
+in the simulator through `pd_joint_pos`, counting contacts of the arm with any other actor.
+
+    python scripts/bench_sequencer.py                 # 20 wall scenes x 5 queries + task scenes
+    python scripts/bench_sequencer.py --scenes 4 --queries 3 --no-exec   # quick look
+
+Ends with one JSON line of the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
+
+import gymnasium as gym  # noqa: E402
+import mani_skill.envs  # noqa: E402,F401
+import numpy as np  # noqa: E402
+import sapien  # noqa: E402
+import torch  # noqa: E402
+from mani_skill.envs.tasks.tabletop.pick_cube import PickCubeEnv  # noqa: E402
+from mani_skill.utils.building import actors  # noqa: E402
+from mani_skill.utils.registration import register_env  # noqa: E402
+from scipy.spatial import ConvexHull  # noqa: E402
+
+from psl_ms.sequencing.motion.config import MotionConfig  # noqa: E402
+from psl_ms.sequencing.motion.execute import base_pose, execute_path  # noqa: E402
+from psl_ms.sequencing.motion.ik import top_down_pose  # noqa: E402
+from psl_ms.sequencing.motion.mover import Mover  # noqa: E402
+from psl_ms.sequencing.motion.planner import parameterize  # noqa: E402
+from psl_ms.sequencing.motion.simcloud import sim_scene_points  # noqa: E402
+
+WALL_HALF = (0.2, 0.01, 0.15)
+BLOCK_HALF = (0.04, 0.04, 0.1)
+
+
+@register_env("PSLBenchWalls-v1", max_episode_steps=100)
+class WallsEnv(PickCubeEnv):
+    """PickCube's table and cube, plus a wall and a block the bench places per scene."""
+
+    SUPPORTED_ROBOTS = ["panda_wristcam", "panda"]
+
+    def _load_scene(self, options: dict):
+        super()._load_scene(options)
+        self.wall = actors.build_box(self.scene, WALL_HALF, [0.6, 0.6, 0.7, 1], "wall",
+                                     body_type="kinematic", initial_pose=sapien.Pose(p=[0, 0, 1]))
+        self.block = actors.build_box(self.scene, BLOCK_HALF, [0.4, 0.5, 0.7, 1], "block",
+                                      body_type="kinematic", initial_pose=sapien.Pose(p=[0, 1, 1]))
+
+
+def yaw_pose(x, y, z, yaw) -> sapien.Pose:
+    return sapien.Pose(p=[x, y, z], q=[np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
+
+
+def arrange_walls(env, rng) -> dict:
+    """Wall across the workspace (start side y < wall < goal side), block on the goal side."""
+    base = env.unwrapped
+    wx, wy, yaw = rng.uniform(-0.15, 0.05), rng.uniform(-0.05, 0.05), rng.uniform(-0.3, 0.3)
+    height = rng.uniform(0.15, 0.3)
+    base.wall.set_pose(yaw_pose(wx, wy, height - WALL_HALF[2], yaw))
+    bx, by, bh = rng.uniform(-0.2, 0.15), wy + rng.uniform(0.15, 0.3), rng.uniform(0.08, 0.2)
+    base.block.set_pose(yaw_pose(bx, by, bh - BLOCK_HALF[2], rng.uniform(-np.pi, np.pi)))
+    half = base.cube_half_size
+    base.cube.set_pose(sapien.Pose(p=[rng.uniform(-0.2, 0.1), wy - rng.uniform(0.12, 0.25), half]))
+    return dict(wall_y=wy, wall_yaw=yaw)
+
+
+def sample_queries(mover: Mover, rng, count: int, sides: dict | None, clearance: float,
+                   tries: int = 400) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Start/goal pairs of top-down TCP poses, free in the exact model with `clearance`."""
+    checker, ik, inv = mover.checker, mover.ik, np.linalg.inv(mover.base)
+    margin = checker.exact_margin
+    checker.exact_margin = clearance
+
+    def free_config(lo, hi, start_q) -> np.ndarray | None:
+        for _ in range(20):
+            p = rng.uniform(lo, hi)
+            target = inv @ top_down_pose(p, rng.uniform(-np.pi / 2, np.pi / 2))
+            for q in ik.solve(target, start_q, count=4):
+                if checker.exact_valid(q)[0]:
+                    return q
+        return None
+
+    rest = np.array([0.0, np.pi / 8, 0.0, -np.pi * 5 / 8, 0.0, np.pi * 3 / 4, np.pi / 4])
+    queries = []
+    for _ in range(tries):
+        if len(queries) == count:
+            break
+        if sides is not None:  # walls: opposite sides
+            wy = sides["wall_y"]
+            lo_a, hi_a = [-0.25, wy - 0.3, 0.04], [0.15, wy - 0.08, 0.3]
+            lo_b, hi_b = [-0.25, wy + 0.08, 0.04], [0.15, wy + 0.3, 0.3]
+        else:
+            lo_a = lo_b = [-0.25, -0.35, 0.04]
+            hi_a = hi_b = [0.2, 0.35, 0.3]
+        a = free_config(lo_a, hi_a, rest)
+        b = free_config(lo_b, hi_b, rest) if a is not None else None
+        if a is None or b is None:
+            continue
+        if np.linalg.norm(mover.tcp_pose(a)[:3, 3] - mover.tcp_pose(b)[:3, 3]) < 0.2:
+            continue
+        queries.append((a, b))
+    checker.exact_margin = margin
+    return queries
+
+
+class MplibPeer:
+    """mplib's planner as ManiSkill's motion-planning solutions set it up (RRTConnect)."""
+
+    def __init__(self, env, planning_time: float, velocity, acceleration, radius: float):
+        import mplib
+
+        base = env.unwrapped
+        robot = base.agent.robot
+        urdf = base.agent.urdf_path
+        self.planner = mplib.Planner(
+            urdf=urdf, srdf=urdf.replace(".urdf", ".srdf"),
+            user_link_names=[link.get_name() for link in robot.get_links()],
+            user_joint_names=[j.get_name() for j in robot.get_active_joints()],
+            move_group="panda_hand_tcp", joint_vel_limits=velocity,
+            joint_acc_limits=acceleration)
+        raw = robot.pose.raw_pose[0].cpu().numpy()
+        self.planner.set_base_pose(raw)
+        self.planning_time = planning_time
+        self.radius = radius
+        self.dt = float(base.control_timestep)
+
+    def set_scene(self, points: np.ndarray) -> float:
+        start = time.perf_counter()
+        self.planner.update_point_cloud(points, radius=self.radius)
+        return time.perf_counter() - start
+
+    def plan(self, q_start: np.ndarray, q_goal: np.ndarray, finger: float = 0.04):
+        full = lambda q: np.concatenate([q, [finger, finger]])  # noqa: E731
+        start = time.perf_counter()
+        result = self.planner.plan_qpos_to_qpos(
+            [full(q_goal)], full(q_start), time_step=self.dt, use_point_cloud=True,
+            planning_time=self.planning_time)
+        elapsed = time.perf_counter() - start
+        ok = result["status"] == "Success"
+        return ok, elapsed, (result["position"][:, :7] if ok else None), result["status"]
+
+
+def without_base(mover: Mover, cloud: np.ndarray, clearance: float = 0.03) -> np.ndarray:
+    """The cloud less the table under the robot's fixed base link: neither planner can move it,
+    and mplib rejects every start whose base touches a point."""
+    hull = mover.model.shapes["panda_link0"][0]
+    pts = mover.to_base(cloud)
+    eq = ConvexHull(hull.vertices).equations
+    near = (pts @ eq[:, :3].T + eq[:, 3] <= clearance).all(1)
+    return cloud[~near]
+
+
+def set_arm(env, q: np.ndarray) -> None:
+    base = env.unwrapped
+    robot = base.agent.robot
+    qpos = robot.get_qpos().clone()
+    qpos[0, :7] = torch.as_tensor(q, dtype=qpos.dtype)
+    qpos[0, 7:] = 0.04
+    robot.set_qpos(qpos)
+    robot.set_qvel(torch.zeros_like(qpos))
+    targets = qpos.clone()
+    robot.set_joint_drive_targets(targets, robot.active_joints,
+                                  torch.arange(qpos.shape[1]))
+    base.scene.step()  # settle contacts at the start; the arm is free there
+
+
+def exact_path_ok(mover: Mover, path: np.ndarray, stride: int = 3) -> bool:
+    """FCL on every link and pair (no sphere prefilter) along the path, no margin."""
+    states = np.concatenate([mover.checker.motion_states(a, b)
+                             for a, b in zip(path[:-1], path[1:], strict=True)])
+    states = np.concatenate([states[::stride], states[-1:]])
+    margin = mover.checker.exact_margin
+    mover.checker.exact_margin = 0.0
+    ok = bool(mover.checker.exact_valid(states, prefilter=False).all())
+    mover.checker.exact_margin = margin
+    return ok
+
+
+def summary(times, success, extra) -> dict:
+    t = np.array(times)
+    return dict(success_rate=float(np.mean(success)) if success else 0.0,
+                median_s=float(np.median(t)) if len(t) else None,
+                p95_s=float(np.percentile(t, 95)) if len(t) else None,
+                mean_s=float(t.mean()) if len(t) else None, **extra)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenes", type=int, default=20, help="wall scenes")
+    ap.add_argument("--queries", type=int, default=5, help="queries per scene")
+    ap.add_argument("--tasks", default="NutAssemblyRound-v1,PickPlaceCan-v1",
+                    help="project task scenes to add (skipped if not registered)")
+    ap.add_argument("--task-scenes", type=int, default=2)
+    ap.add_argument("--planning-time", type=float, default=None,
+                    help="budget per query for both planners (default: motion.planning_time)")
+    ap.add_argument("--clearance", type=float, default=0.01, help="exact clearance of queries")
+    ap.add_argument("--spacing", type=float, default=0.0075, help="cloud point spacing (m)")
+    ap.add_argument("--no-exec", action="store_true", help="skip execution in the simulator")
+    ap.add_argument("--no-mplib", action="store_true")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+
+    cfg = MotionConfig()
+    budget = args.planning_time or cfg.planning_time
+    cfg.planning_time = budget
+    envs = [("PSLBenchWalls-v1", args.scenes)]
+    try:
+        from mani_skill.utils.registration import REGISTERED_ENVS
+
+        import psl_ms.tasks  # noqa: F401  (registers the project's tasks)
+
+        envs += [(t, args.task_scenes) for t in args.tasks.split(",") if t in REGISTERED_ENVS]
+    except ImportError:
+        pass
+
+    load_start = os.getloadavg()[0]
+    rng = np.random.default_rng(args.seed)
+    mover = None
+    rows = []
+    scene_times, peer_scene_times = [], []
+    for env_id, n_scenes in envs:
+        env = gym.make(env_id, robot_uids="panda_wristcam", obs_mode="state", render_mode=None,
+                       sim_backend="physx_cpu")
+        if mover is None:
+            mover = Mover(cfg, urdf_path=env.unwrapped.agent.urdf_path, seed=args.seed)
+        vel = mover.model.velocity_limits * cfg.velocity_scale
+        acc = mover.model.acceleration_limits * cfg.acceleration_scale
+        peer = None if args.no_mplib else MplibPeer(env, budget, vel, acc, args.spacing)
+        for scene in range(n_scenes):
+            env.reset(seed=args.seed * 1000 + scene)
+            sides = arrange_walls(env, rng) if env_id == "PSLBenchWalls-v1" else None
+            env.unwrapped.scene.step()
+            mover.base = base_pose(env)
+            cloud = without_base(mover, sim_scene_points(env, spacing=args.spacing, seed=scene))
+            scene_times.append(mover.set_scene(cloud))
+            if peer is not None:
+                peer_scene_times.append(peer.set_scene(cloud))
+            for q_start, q_goal in sample_queries(mover, rng, args.queries, sides, args.clearance):
+                row = dict(env=env_id, scene=scene)
+                t0 = time.perf_counter()
+                dense0 = mover.checker.dense_checks
+                out = mover.plan_joints(q_start, q_goal)
+                traj = None
+                if out.success:
+                    traj = parameterize(out.path, vel, acc, float(env.unwrapped.control_timestep))
+                row.update(ours_ok=out.success, ours_s=time.perf_counter() - t0,
+                           ours_dense=mover.checker.dense_checks - dense0,
+                           ours_scene_s=scene_times[-1],
+                           ours_checks=out.checks, ours_check_s=out.checks / max(out.checks_per_s,
+                                                                                  1e-9),
+                           ours_status=out.planner_status, ours_failure=out.failure,
+                           ours_fallback=out.fallback)
+                if out.success:
+                    row["ours_exact_ok"] = exact_path_ok(mover, out.path)
+                if peer is not None:
+                    ok, secs, positions, status = peer.plan(q_start, q_goal)
+                    row.update(mplib_ok=ok, mplib_s=secs, mplib_status=status,
+                               mplib_scene_s=peer_scene_times[-1])
+                    if ok:
+                        row["mplib_exact_ok"] = exact_path_ok(mover, positions)
+                if not args.no_exec:
+                    if traj is not None:
+                        set_arm(env, q_start)
+                        run = execute_path(env, traj.positions[1:], cfg.settle_steps,
+                                           cfg.joint_tolerance)
+                        row.update(ours_contacts=sum(run.contacts.values()),
+                                   ours_contact_actors=sorted(run.contacts),
+                                   ours_reached=run.success)
+                    if peer is not None and row.get("mplib_ok"):
+                        set_arm(env, q_start)
+                        run = execute_path(env, positions, cfg.settle_steps, cfg.joint_tolerance)
+                        row.update(mplib_contacts=sum(run.contacts.values()),
+                                   mplib_contact_actors=sorted(run.contacts),
+                                   mplib_reached=run.success)
+                rows.append(row)
+                print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v)
+                                  for k, v in row.items()}), flush=True)
+        env.close()
+
+    def side(name: str) -> dict:
+        done = [r for r in rows if f"{name}_ok" in r]
+        ok = [r for r in done if r[f"{name}_ok"]]
+        extra = dict(queries=len(done))
+        if not args.no_exec:
+            ran = [r for r in ok if f"{name}_contacts" in r]
+            extra.update(exec_paths=len(ran),
+                         exec_contact_substeps=int(sum(r[f"{name}_contacts"] for r in ran)),
+                         exec_paths_with_contacts=int(sum(r[f"{name}_contacts"] > 0 for r in ran)),
+                         exec_reached=int(sum(r[f"{name}_reached"] for r in ran)))
+        extra["exact_invalid_paths"] = int(sum(not r.get(f"{name}_exact_ok", True) for r in ok))
+        # what a move costs when every move brings a new cloud: scene model + plan
+        with_scene = [r[f"{name}_s"] + r[f"{name}_scene_s"] for r in done]
+        extra["median_with_scene_s"] = float(np.median(with_scene)) if with_scene else None
+        return summary([r[f"{name}_s"] for r in done], [r[f"{name}_ok"] for r in done], extra)
+
+    ours = side("ours")
+    checks = sum(r["ours_checks"] for r in rows)
+    check_s = sum(r["ours_check_s"] for r in rows)
+    dense = sum(r["ours_dense"] for r in rows)
+    ours.update(checks_per_s=checks / check_s if check_s else None,
+                dense_equivalent_checks_per_s=dense / check_s if check_s else None,
+                scene_build_median_s=float(np.median(scene_times)),
+                fallbacks={k: sum(r["ours_fallback"] == k for r in rows)
+                           for k in {r["ours_fallback"] for r in rows if r["ours_fallback"]}},
+                failures={k: sum(r["ours_failure"] == k for r in rows)
+                          for k in {r["ours_failure"] for r in rows if r["ours_failure"]}})
+    result = dict(bench="sequencer", queries=len(rows), planning_time_s=budget,
+                  envs=[e for e, _ in envs], cpus=os.cpu_count(),
+                  load_average_start=load_start, load_average_end=os.getloadavg()[0], ours=ours)
+    if not args.no_mplib:
+        peer_side = side("mplib")
+        peer_side.update(checks_per_s=None,
+                         scene_build_median_s=float(np.median(peer_scene_times)))
+        result["mplib"] = peer_side
+        if ours["median_s"] and peer_side["median_s"]:
+            result["speedup_median"] = peer_side["median_s"] / ours["median_s"]
+            result["speedup_p95"] = peer_side["p95_s"] / ours["p95_s"]
+            result["speedup_median_with_scene"] = (peer_side["median_with_scene_s"]
+                                                   / ours["median_with_scene_s"])
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
