@@ -125,7 +125,10 @@ class PSLEnv:
         met = self._conditions_met() if self.termination == "conditions" else \
             torch.zeros_like(success)
         timeout = self.stage_steps >= self.stage_horizon
-        advance = (met | timeout) & ~success
+        # After the last stage's condition there is nowhere to sequence to: the policy keeps
+        # acting (e.g. lifting what it grasped) until the task succeeds or the stage times out.
+        last = self.stage == len(self.plan) - 1
+        advance = ((met & ~last) | timeout) & ~success
         self.stage[advance] += 1
         self.stage_steps[advance] = 0
         finished = self.stage >= len(self.plan)

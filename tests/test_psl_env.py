@@ -43,17 +43,34 @@ def test_stage_times_out_after_the_horizon(lift):
     assert truncated.all()  # the plan's only stage ran out: the episode ends unsolved
 
 
-def test_grasp_condition_ends_the_stage_early(lift):
-    lift.reset(seed=2)
-    script = [act(-0.2)] * 3 + [act(0.0, -1.0)] * 6 + [act(0.15, -1.0)] * 6
-    met_at = None
-    for k, a in enumerate(script):
-        _, _, terminated, truncated, info = lift.step(a)
+GRASP_AND_LIFT = [act(-0.2)] * 3 + [act(0.0, -1.0)] * 6 + [act(0.15, -1.0)] * 6
+
+
+def run_until_condition(env) -> tuple[int | None, torch.Tensor]:
+    for k, a in enumerate(GRASP_AND_LIFT):
+        _, _, _, truncated, info = env.step(a)
         if info["condition_met"].any():
-            met_at = k
-            break
+            return k, truncated
+    return None, truncated
+
+
+def test_last_stage_condition_keeps_the_policy_in_control(lift):
+    lift.reset(seed=2)
+    met_at, truncated = run_until_condition(lift)
     assert met_at is not None and met_at < lift.stage_horizon
-    assert int(lift.stage[0]) == 1
+    # Nowhere to sequence to after the only stage: act on until success or the timeout.
+    assert int(lift.stage[0]) == 0 and not truncated.any()
+
+
+def test_condition_advances_to_the_next_stage_before_the_timeout():
+    env = PSLEnv("Lift", plan=[("red cube", "grasp"), ("red cube", "grasp")], **FAST)
+    try:
+        env.reset(seed=2)
+        met_at, _ = run_until_condition(env)
+        assert met_at is not None and met_at < env.stage_horizon
+        assert int(env.stage[0]) == 1 and int(env.stage_steps[0]) == 0
+    finally:
+        env.close()
 
 
 def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):

@@ -19,6 +19,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+import sapien
 import torch
 from mani_skill.utils.geometry.rotation_conversions import matrix_to_quaternion
 from mani_skill.utils.structs.pose import Pose
@@ -56,10 +58,24 @@ def top_down_quaternion(closing_yaw: torch.Tensor) -> torch.Tensor:
     return matrix_to_quaternion(torch.stack([ortho, closing, approach], -1))
 
 
+def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
+    """Centre of each sub-scene's collision box (PhysX's own AABB) above the table top: what
+    the mean of an object's visible points approximates, so sim and vision targets agree."""
+    rows = []
+    for obj in entity._objs:
+        body = obj if isinstance(obj, sapien.physx.PhysxRigidBaseComponent) else \
+            obj.find_component_by_type(sapien.physx.PhysxRigidBaseComponent)
+        lo, hi = (np.array(v, dtype=np.float64) for v in body.compute_global_aabb_tight())
+        lo[2] = max(lo[2], floor)
+        hi[2] = max(hi[2], lo[2])
+        rows.append((lo + hi) / 2)
+    return torch.as_tensor(np.stack(rows), dtype=torch.float32)
+
+
 class SimEstimator:
-    """Privileged estimates straight from the simulator (each object's frame origin), with
-    optional Gaussian noise. Vision's mean of visible points sits a little off the origin
-    (e.g. halfway up a peg): targets differ by that much, which the policy absorbs."""
+    """Privileged estimates straight from the simulator, with optional Gaussian noise: the
+    centre of the object's collision box above the table (on the GPU sim, where PhysX boxes are
+    not kept on the host, the object's frame origin)."""
 
     def __init__(self, task: PSLTaskEnv, pose_noise_sigma: float = 0.0):
         self.task, self.sigma = task, pose_noise_sigma
@@ -67,7 +83,10 @@ class SimEstimator:
     def estimate(self, label: str) -> Estimate:
         entity = self.task.vocabulary[label][0]
         device = self.task.device
-        position = entity.pose.p.to(device).float()
+        if self.task.gpu_sim_enabled:
+            position = entity.pose.p.to(device).float()
+        else:
+            position = visible_centre(entity).to(device)
         if self.sigma > 0:
             position = position + self.sigma * torch.randn_like(position)
         yaw = quaternion_yaw(entity.pose.q).to(device)

@@ -29,7 +29,10 @@ motion:
                  NutAssemblyRound: 0.03, Lift: 0.04, Door: 0.1, PickPlaceCan: 0.08,
                  PickPlaceMilk: 0.08, PickPlaceCereal: 0.08, PickPlaceBread: 0.08,
                  PickPlaceCanBread: 0.08, PickPlaceCerealMilk: 0.08}  # m TCP above estimate
-  place_offset: {default: 0.125}                                    # m above a place target
+  # m above a place target: the official 0.125, except over the pegs, which sit at the edge of
+  # the Panda's top-down reach from ManiSkill's (lower) base: 0.09 keeps the nut 1.5 cm clear.
+  place_offset: {default: 0.125, NutAssembly: 0.09, NutAssemblySquare: 0.09,
+                 NutAssemblyRound: 0.09}
   device: cpu
 
 perception:
