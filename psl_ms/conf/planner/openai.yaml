@@ -1,0 +1,6 @@
+# planner=openai: the default planner config, answered by the openai backend only.
+defaults:
+  - default
+  - _self_
+
+backend: openai

@@ -1,0 +1,1 @@
+"""Planner backends, imported only when chosen, so `openai` and `transformers` stay optional."""

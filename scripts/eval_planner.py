@@ -1,0 +1,122 @@
+"""Exact-match accuracy of each reachable planner backend on every benchmark task description.
+
+The reference is the paper's GPT-4 plan for each task (Appendix F, all suites, built or not).
+Backends: `paper` (the recorded replies, a check of parser + filter), `local` (the embedded
+SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL / OPENAI_API_KEY).
+Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
+
+    python scripts/eval_planner.py
+    python scripts/eval_planner.py --backends local local.calibration=0
+    python scripts/eval_planner.py --backends openai --base-url http://127.0.0.1:11434/v1 \
+        --model llama3.1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import statistics
+import time
+
+from omegaconf import OmegaConf
+
+from psl_ms.planning import BackendUnavailable, PlanError, make_planner
+from psl_ms.planning.backends.openai_api import is_configured
+from psl_ms.planning.planner import planner_config
+from psl_ms.tasks.names import TASKS
+
+
+def _args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--backends", nargs="+", default=["paper", "local", "openai"])
+    p.add_argument("--base-url", default=None, help="OpenAI-compatible endpoint")
+    p.add_argument("--model", default=None, help="model name at that endpoint")
+    p.add_argument("--api-key-env", default=None, help="env var holding the key")
+    p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
+    p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
+    p.add_argument("overrides", nargs="*", help="planner config dotlist, e.g. local.max_steps=4")
+    return p.parse_args()
+
+
+def _config(backend: str, args: argparse.Namespace) -> dict:
+    cfg = OmegaConf.merge(
+        {"backend": backend, "cache": {"enabled": args.cache}},
+        {"openai": {k: v for k, v in (("base_url", args.base_url), ("model", args.model),
+                                      ("api_key_env", args.api_key_env)) if v is not None}},
+        OmegaConf.from_dotlist(args.overrides))
+    return OmegaConf.to_container(cfg)
+
+
+def _reachable(backend: str, cfg: dict) -> str | None:
+    """Why a backend cannot run here, or None."""
+    if backend == "openai" and not is_configured(planner_config(cfg).openai):
+        return "no endpoint configured (--base-url, OPENAI_BASE_URL or OPENAI_API_KEY)"
+    try:
+        make_planner(cfg).backends()
+    except BackendUnavailable as e:
+        return str(e)
+    return None
+
+
+def _load_seconds(cfg: dict) -> float:
+    """Model load time of the local backend, measured apart from the per-plan figures."""
+    from psl_ms.planning.backends.local_llm import find_gguf, load
+
+    local = planner_config(cfg).local
+    t0 = time.perf_counter()
+    load(find_gguf(local.gguf), local.device)
+    return time.perf_counter() - t0
+
+
+def evaluate(backend: str, cfg: dict, tasks) -> dict:
+    planner = make_planner(cfg)
+    result: dict = {"model": planner.backends()[0].model}
+    if backend == "local":
+        result["load_s"] = round(_load_seconds(cfg), 2)
+    correct, seconds, misses = 0, [], []
+    for task in tasks:
+        t0 = time.perf_counter()
+        try:
+            plan = planner.plan(task.description, task.labels, task=task.paper_name)
+            got, note = plan.as_tuples(), plan.raw
+        except PlanError as e:
+            got, note = (), f"{type(e).__name__}: {e}"
+        seconds.append(time.perf_counter() - t0)
+        ok = got == task.plan
+        correct += ok
+        print(f"  {'ok  ' if ok else 'MISS'} {seconds[-1]:6.2f}s {task.paper_name:24s} "
+              f"{list(got)}", flush=True)
+        if not ok:
+            misses.append({"task": task.paper_name, "got": [list(s) for s in got],
+                           "expected": [list(s) for s in task.plan], "raw": note[:300]})
+    result.update(correct=correct, total=len(tasks), accuracy=round(correct / len(tasks), 4),
+                  seconds_per_plan=round(statistics.mean(seconds), 3),
+                  seconds_max=round(max(seconds), 3), misses=misses)
+    return result
+
+
+def main() -> None:
+    logging.basicConfig(level=logging.ERROR)  # dropped steps show in the misses, not as noise
+    args = _args()
+    tasks = [t for t in TASKS if args.tasks is None or t.paper_name in args.tasks]
+    results, skipped = {}, {}
+    for backend in dict.fromkeys(args.backends):
+        cfg = _config(backend, args)
+        why = _reachable(backend, cfg)
+        if why is not None:
+            print(f"{backend}: skipped ({why})")
+            skipped[backend] = why
+            continue
+        print(f"{backend}:")
+        results[backend] = evaluate(backend, cfg, tasks)
+        r = results[backend]
+        print(f"{backend}: {r['correct']}/{r['total']} exact, {r['seconds_per_plan']:.2f} s/plan")
+    summary = {b: {k: v for k, v in r.items() if k != "misses"} | {
+        "missed": [m["task"] for m in r["misses"]]} for b, r in results.items()}
+    print(json.dumps({"tasks": len(tasks), "overrides": args.overrides, "backends": summary,
+                      "skipped": skipped}))
+
+
+if __name__ == "__main__":
+    main()
