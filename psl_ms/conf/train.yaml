@@ -3,6 +3,7 @@
 defaults:
   - agent: drqv2
   - sequencer: default
+  - planner: default
   - _self_
   - override hydra/launcher: joblib   # -m seed=1,2,3 runs locally; see README for SLURM
 
