@@ -1,6 +1,8 @@
 """Smoke runs of the training CLI on Lift with state observations (CPU, rendering off)."""
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -9,7 +11,8 @@ from hydra import compose, initialize_config_dir
 
 from psl_ms.train import NonFiniteLoss, Workspace
 
-CONF = Path(__file__).resolve().parents[1] / "psl_ms" / "conf"
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "psl_ms" / "conf"
 SMALL = ["env=Lift", "obs=state", "agent.batch_size=16", "agent.hidden_dim=32",
          "agent.num_expl_steps=20", "agent.replay_capacity=2000", "agent.device=cpu",
          "train.eval_every=2", "train.eval_episodes=1", "train.checkpoint_every=2",
@@ -38,6 +41,15 @@ def test_train_eval_checkpoint_and_resume(tmp_path):
     assert losses and all(math.isfinite(v) for v in losses.values())
     steps = workspace.step
     workspace.env.close()
+
+    from psl_ms.eval import main as evaluate
+
+    evaluated = evaluate([f"checkpoint={tmp_path / 'checkpoint.pt'}", "episodes=1"])
+    assert evaluated["trained_episodes"] == 3 and 0.0 <= evaluated["success_rate"] <= 1.0
+    curves = tmp_path / "curves.png"
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), str(tmp_path),
+                    "--out", str(curves)], check=True, capture_output=True)
+    assert curves.stat().st_size > 1000
 
     resumed = Workspace(config(tmp_path, "train.episodes=5", "resume=true"))
     assert resumed.step == steps and resumed.episode == 3
