@@ -6,7 +6,7 @@ SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL 
 Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py
-    python scripts/eval_planner.py --backends local local.calibration=0
+    python scripts/eval_planner.py --backends local --set local.calibration=0.5
     python scripts/eval_planner.py --backends openai --base-url http://127.0.0.1:11434/v1 \
         --model llama3.1
 """
@@ -29,13 +29,15 @@ from psl_ms.tasks.names import TASKS
 
 def _args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--backends", nargs="+", default=["paper", "local", "openai"])
+    p.add_argument("--backends", nargs="+", default=["paper", "local", "openai"],
+                   choices=["paper", "local", "openai"])
     p.add_argument("--base-url", default=None, help="OpenAI-compatible endpoint")
     p.add_argument("--model", default=None, help="model name at that endpoint")
     p.add_argument("--api-key-env", default=None, help="env var holding the key")
     p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
     p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
-    p.add_argument("overrides", nargs="*", help="planner config dotlist, e.g. local.max_steps=4")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="planner config override, repeatable: --set local.max_steps=4")
     return p.parse_args()
 
 

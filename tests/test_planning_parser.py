@@ -58,8 +58,8 @@ REPLIES = [
     pytest.param('[("can", "grasp"),  # pick it up\n ("bin 1", "place")  # drop it\n]', BINS,
                  CAN_PLAN, id="python-comments"),
     pytest.param("- grasp: silver nut\n- place: silver peg", NUTS, NUT_PLAN, id="bullets-colon"),
-    pytest.param("Step 1: Grasp the silver nut.\nStep 2: Place the silver peg.", NUTS, NUT_PLAN,
-                 id="prose-steps"),
+    pytest.param("Step 1: Grasp the silver nut.\nStep 2: Place it onto the silver peg.", NUTS,
+                 NUT_PLAN, id="prose-steps"),
     pytest.param('[("The Silver Nut", "GRASP"), ("the silver pegs", "Place")]', NUTS, NUT_PLAN,
                  id="case-articles-plural"),
     pytest.param('[("can", "grasp"), ("bin one", "place"), ("Bin_2", "push"), ("bin3", "open")]',
@@ -146,6 +146,8 @@ def test_prompt_is_the_papers() -> None:
         "Formatting of output: a list in which each element looks like: (<object/region>, "
         "<operator>). Don't output anything else.")
     assert build_prompt("The gold nut goes on the gold peg.") == expected
+    assert "Task description: put the cube in the bin. Give me" in build_prompt(
+        "put the cube in the bin")
 
 
 def test_conditions_match_task_catalog() -> None:

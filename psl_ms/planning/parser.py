@@ -32,6 +32,8 @@ _STRING_END = ",)]}:\n"
 _BARE_STOP = ",()[]{}:\"\n"
 _REGION_KEYS = {"object", "region", "target", "obj", "object region", "objectregion", "location",
                 "target region", "item", "entity", "name", "label"}
+_PROSE_FILLERS = {"it", "them", "on", "onto", "in", "into", "inside", "to", "at", "from", "up",
+                  "down", "over"}
 _CONDITION_KEYS = {"condition", "operator", "op", "action", "stage termination condition",
                    "termination condition", "termination", "skill", "primitive", "stage", "verb"}
 
@@ -154,7 +156,10 @@ def _pair_from_text(text: str) -> tuple[str, str] | None:
                 return _orient(a, b)
     first, _, rest = text.partition(" ")
     if rest and lemma_condition(first):
-        return rest.strip(" '\""), first
+        words = rest.strip(" '\"").split()
+        while len(words) > 1 and words[0].lower() in _PROSE_FILLERS:
+            words.pop(0)
+        return " ".join(words), first
     return None
 
 
