@@ -7,18 +7,20 @@ the two global cameras and the simulator's truth. Which truth: the mean of visib
 is not the object's centre (it leans towards the cameras and up, by about a quarter of the
 object's size), so the reference is the centre of the object's geometry, clipped to the
 table top: the centre of the world-axis bounding box of its collision shapes, its floor raised
-to the table (a peg sunk into the table counts from the table top up). Both estimators
-are scored against it in the same run: `mean` (the paper's) and `bbox` (the centre of the points'
-2–98 % box, which is what that truth is for a fully outlined object). Also reported: against the
-body-frame origin (`_vs_origin`), and against the same estimator applied to the exactly rendered
-visible surface of the label (`_vs_visible`: renderer positions and true segmentation, no
-voxels or outlier removal), which isolates the pipeline's own error from the bias of seeing only
-one side. Nothing is corrected with known object sizes.
+to the table (a peg sunk into the table counts from the table top up). Both estimators are
+scored against it in the same run: `bbox` (the default: the centre of the points' 2–98 % box,
+which is what that truth is for a fully outlined object) and `mean` (the paper's), in 3-D and in
+xy alone (`_xy`: where a grasp or place aims; heights get per-task offsets). Also reported:
+against the body-frame origin (`_vs_origin`), and against the same estimator applied to the
+exactly rendered visible surface of the label (`_vs_visible`: renderer positions and true
+segmentation, no voxels or outlier removal), which isolates the pipeline's own error from the
+bias of seeing only one side. Nothing is corrected with known object sizes.
 
 Agreement (with `--agreement-episodes`, tasks that have a scripted oracle): the oracle solves the
 task while, after every control step, the current plan stage's condition is computed from the
-cameras and from simulator truth; stages advance when truth says so. Reports the fraction of
-steps where both agree, per condition, and how many steps apart their first triggers were.
+cameras and from simulator truth; a stage ends once both have triggered, or `--max-lag` steps
+(the paper's 25-step stage budget) after the first did. Reports the fraction of steps where both
+agree, per condition, how often each triggered, and how many steps apart (vision − truth).
 
 Ends with one JSON line.
 """
@@ -141,6 +143,9 @@ def accuracy(env_id: str, episodes: int, seed: int, perceivers: dict[str, Percei
                     truths["_vs_visible"] = exact.estimate(label, noise=False).position.numpy()
                 for suffix, truth in truths.items():
                     per.setdefault(name + suffix, []).append(float(np.linalg.norm(pos - truth)))
+                # Where a grasp or place aims: xy (heights get per-task offsets).
+                per.setdefault(name + "_xy", []).append(
+                    float(np.linalg.norm(pos[:2] - truths[""][:2])))
     env.close()
     out = {}
     for label, per in errors.items():
@@ -150,8 +155,8 @@ def accuracy(env_id: str, episodes: int, seed: int, perceivers: dict[str, Percei
     return {"labels": out, "perceive_s": round(statistics.median(seconds), 4)}
 
 
-def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver,
-              check_every: int) -> dict | None:
+def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check_every: int,
+              max_lag: int, overrides: dict) -> dict | None:
     from psl_ms.tasks.oracle import Oracle
 
     env = gym.make(env_id, obs_mode="state", control_mode="pd_ee_pose", sim_backend="physx_cpu",
@@ -160,10 +165,9 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver,
         env.close()
         return None
     task = env.unwrapped
-    checker = StageConditions()
+    checker = StageConditions(overrides)
     counts: dict[str, dict[str, int]] = {}
-    lags: dict[str, list[int]] = {}
-    triggers: dict[str, dict[str, int]] = {}
+    events: dict[str, dict[str, Any]] = {}
     state: dict[str, Any] = {}
 
     def look():
@@ -175,6 +179,17 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver,
     def begin_stage(k: int):
         state.update(stage=k, start=look(), step=0, first={"vision": None, "sim": None})
 
+    def end_stage(name: str):
+        first = state["first"]
+        e = events.setdefault(name, {"stages": 0, "sim": 0, "vision": 0, "both": 0, "lags": []})
+        e["stages"] += 1
+        e["sim"] += first["sim"] is not None
+        e["vision"] += first["vision"] is not None
+        if first["sim"] is not None and first["vision"] is not None:
+            e["both"] += 1
+            e["lags"].append(first["vision"] - first["sim"])
+        begin_stage(state["stage"] + 1)
+
     def check():
         plan = state["plan"]
         k = state["stage"]
@@ -182,29 +197,28 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver,
             return
         label, name = plan[k]
         held = next((lab for lab, c in reversed(plan[:k]) if c == "grasp"), None)
-        # Task thresholds where the task states them (its success check), else the defaults.
+        # Task thresholds where the task states them (its success check), else the config's.
         params = task.condition_params(label, name) if hasattr(task, "condition_params") else {}
         stage = Stage(label, held=held if name == "place" else None, params=params)
         state["step"] += 1
-        now = look() if state["step"] % check_every == 0 else None
+        first = state["first"]
         sim_met = checker.met(name, TruthSnapshot.capture(env), state["start"][1], stage)
-        if now is not None:
+        if sim_met and first["sim"] is None:
+            first["sim"] = state["step"]
+        if state["step"] % check_every == 0:
+            now = look()
             vis_met = checker.met(name, now[0], state["start"][0], stage, now[2])
             c = counts.setdefault(name, {"steps": 0, "agree": 0, "sim_met": 0, "vision_met": 0})
             c["steps"] += 1
             c["agree"] += vis_met == sim_met
             c["sim_met"] += sim_met
             c["vision_met"] += vis_met
-            if vis_met and state["first"]["vision"] is None:
-                state["first"]["vision"] = state["step"]
-        if sim_met:
-            first = state["first"]["vision"]
-            triggers.setdefault(name, {"sim": 0, "vision_by_then": 0})
-            triggers[name]["sim"] += 1
-            if first is not None:
-                triggers[name]["vision_by_then"] += 1
-                lags.setdefault(name, []).append(first - state["step"])
-            begin_stage(k + 1)
+            if vis_met and first["vision"] is None:
+                first["vision"] = state["step"]
+        # Next stage once both have triggered, or `max_lag` steps after the first one did.
+        triggered = [t for t in first.values() if t is not None]
+        if len(triggered) == 2 or (triggered and state["step"] - min(triggered) >= max_lag):
+            end_stage(name)
 
     inner_step, inner_reset = env.step, env.reset
 
@@ -229,9 +243,7 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver,
     total = {k: sum(c[k] for c in counts.values()) for k in ("steps", "agree")}
     return {
         "per_condition": {n: {**c, "rate": round(c["agree"] / max(c["steps"], 1), 4),
-                              **triggers.get(n, {}),
-                              "vision_first_minus_sim_first": lags.get(n, [])}
-                          for n, c in counts.items()},
+                              "triggers": events.get(n)} for n, c in counts.items()},
         "rate": round(total["agree"] / max(total["steps"], 1), 4),
         "oracle_success": successes / episodes,
     }
@@ -244,6 +256,11 @@ def main() -> None:
     parser.add_argument("--agreement-episodes", type=int, default=0)
     parser.add_argument("--check-every", type=int, default=1,
                         help="vision checks every k steps in the agreement rollouts")
+    parser.add_argument("--max-lag", type=int, default=25,
+                        help="steps a stage waits for the other source after one triggered")
+    parser.add_argument("--conditions", default="{}",
+                        help='JSON overrides of the conditions config, e.g. '
+                             '\'{"place": {"xy_box": [0.1, 0.125]}}\'')
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--table-z", type=float, default=0.0,
                         help="table top height: geometry below it is hidden from the cameras")
@@ -259,8 +276,9 @@ def main() -> None:
     for env_id in env_ids:
         results[env_id] = accuracy(env_id, args.episodes, args.seed, perceivers, args.table_z)
         if args.agreement_episodes:
-            results[env_id]["agreement"] = agreement(env_id, args.agreement_episodes, args.seed,
-                                                     perceivers["mean"], args.check_every)
+            results[env_id]["agreement"] = agreement(
+                env_id, args.agreement_episodes, args.seed, Perceiver(), args.check_every,
+                args.max_lag, json.loads(args.conditions))
         print(env_id, json.dumps(results[env_id]), flush=True)
     # Worst label per estimator and truth, over the labels the tasks' plans name (what the
     # estimates are used for) and over every label in the scenes.
@@ -268,7 +286,7 @@ def main() -> None:
     plan_labels = {env_id: {label for label, _ in spec(env_id).plan} for env_id in env_ids}
     for name in perceivers:
         for scope in ("plan", "all"):
-            for truth in ("", "_vs_visible"):
+            for truth in ("", "_xy", "_vs_visible"):
                 rows = [lab[name + truth] for env_id, r in results.items()
                         for label, lab in r["labels"].items()
                         if name + truth in lab and (scope == "all" or

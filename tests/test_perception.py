@@ -195,7 +195,7 @@ def test_principal_axis_about_a_horizontal_axis():
 
 
 def test_pipeline_estimates_box_positions_and_removes_the_robot():
-    perceiver = Perceiver({"position_estimator": "bbox"})
+    perceiver = Perceiver()  # the default estimator: centre of the points' extent
     scene = perceiver.observe(synthetic_obs(), VOCAB, ROBOT_IDS)
     est = scene.estimate("cube")
     assert est.valid and est.n_points > 20 and est.confidence > 0.5
@@ -203,7 +203,8 @@ def test_pipeline_estimates_box_positions_and_removes_the_robot():
     bar = scene.estimate("bar")
     assert abs(math.remainder(bar.yaw - 0.0, math.pi)) < 0.1 and bar.yaw_confidence > 0.8
     # The mean of visible surface points leans towards the cameras (+x) and up.
-    mean = Perceiver().observe(synthetic_obs(), VOCAB, ROBOT_IDS).estimate("cube").position
+    mean = Perceiver({"position_estimator": "mean"}).observe(
+        synthetic_obs(), VOCAB, ROBOT_IDS).estimate("cube").position
     assert mean[0] > 0.04 and mean[2] > 0.02
     # Robot points exist, but none is in the collision cloud.
     robot = scene.robot_cloud
@@ -452,7 +453,7 @@ def test_maniskill_cameras_backproject_and_estimate(make_env):
         truth = (homo @ param["cam2world_gl"].transpose(1, 2))[..., :3]
         assert (world - truth).norm(dim=-1)[valid].max() < 2.5e-3
     vocab = {label: task.segmentation_ids(label) for label in task.vocabulary}
-    perceiver = Perceiver({"position_estimator": "bbox"})
+    perceiver = Perceiver()
     scene = perceiver.observe(obs, vocab, task.robot_segmentation_ids())
     est = scene.estimate("red cube")
     assert est.valid

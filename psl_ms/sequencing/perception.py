@@ -2,10 +2,11 @@
 
 The paper's Appendix C pipeline, from the global cameras only: back-project each camera's depth
 with its calibration, crop to the workspace, 5 mm voxel downsampling, statistical outlier removal
-(20 neighbours, std ratio 2.0), robot points removed by the robot's mask, target position = mean of
-the target's points, yaw from the points' principal axis. Back-projection and voxelisation run
-batched in torch on the configured device; neighbour search uses a k-d tree on CPU and chunked
-`cdist` elsewhere.
+(20 neighbours, std ratio 2.0), robot points removed by the robot's mask, target position from
+the target's points (the centre of their extent by default, their mean as in the paper by
+choice: see `PerceptionConfig.position_estimator`), yaw from the points' principal axis.
+Back-projection and voxelisation run batched in torch on the configured device; neighbour search
+uses a k-d tree on CPU and chunked `cdist` elsewhere.
 
 Every point carries a bit mask of what it belongs to (bit 0 the robot, bit k+1 the k-th label), so
 label clouds, the robot-free scene cloud and "the scene without the held object" are all views of
@@ -39,8 +40,10 @@ class PerceptionConfig:
     min_points: int = 5
     """A target with fewer points than this after cleaning gets no estimate (confidence 0)."""
     full_confidence_points: int = 50
-    position_estimator: str = "mean"
-    """`mean` (the paper) or `bbox` (centre of the 2nd–98th percentile box of the points)."""
+    position_estimator: str = "bbox"
+    """`bbox`: centre of the points' 2nd–98th percentile box; `mean`: their mean (the paper's).
+    Cameras see one side of an object, so the mean leans towards them and up by about a quarter
+    of its size (1–3 cm here); the box of an outlined object is centred on it (≤ 1 cm)."""
     pose_noise_sigma: float = 0.0
     """Std of zero-mean Gaussian noise added to each position estimate (paper Table 4)."""
     noise_seed: int | None = None
@@ -319,7 +322,8 @@ class Scene:
         return self.cloud[self.inlier & ((self.bits & drop) == 0)]
 
     def estimate(self, label: str, noise: bool = True) -> Estimate:
-        """Position (mean of the label's points), yaw (principal axis in xy) and confidence.
+        """Position (centre or mean of the label's points), yaw (principal axis in xy) and
+        confidence.
 
         An empty or tiny mask gives confidence 0 and a NaN position, counted in `stats`; noise of
         `pose_noise_sigma` is added to valid positions unless `noise` is False.

@@ -60,7 +60,7 @@ def top_down_quaternion(closing_yaw: torch.Tensor) -> torch.Tensor:
 
 def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
     """Centre of each sub-scene's collision box (PhysX's own AABB) above the table top: what
-    the mean of an object's visible points approximates, so sim and vision targets agree."""
+    the vision estimate of an object's points approximates, so sim and vision targets agree."""
     rows = []
     for obj in entity._objs:
         body = obj if isinstance(obj, sapien.physx.PhysxRigidBaseComponent) else \
@@ -95,7 +95,8 @@ class SimEstimator:
 
 class VisionEstimator:
     """The paper's estimates: segment the label in the two global RGB-D views, back-project,
-    clean, and take the mean of its points (yaw from their principal axis)."""
+    clean, and locate its points (`perception.position_estimator`: the centre of their extent by
+    default, their mean as in the paper; yaw from their principal axis)."""
 
     def __init__(self, task: PSLTaskEnv, perceiver):
         self.task, self.perceiver = task, perceiver

@@ -43,7 +43,8 @@ perception:
   outlier_std_ratio: 2.0
   min_points: 5                # fewer target points → no estimate (confidence 0, counted)
   full_confidence_points: 50
-  position_estimator: mean     # mean (the paper) | bbox (centre of the points' 2–98 % box)
+  position_estimator: bbox     # bbox (centre of the points' 2–98 % box) | mean (the paper's;
+                               # leans 1–3 cm towards the cameras: scripts/eval_perception.py)
   pose_noise_sigma: 0.0        # paper Table 4 ablation: N(0, σ) added to each position estimate
   noise_seed: null
   max_depth: 10.0
