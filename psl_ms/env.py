@@ -82,6 +82,12 @@ class PSLEnv:
                         else e2e_horizon or self.task_env.spec.max_episode_steps or 200)
         self.sequencer = Sequencer(self.task, sequencer) if method == "psl" else None
         self.conditions = StageConditions({"source": conditions, **dict(condition_cfg or {})})
+        # Per-task condition thresholds (e.g. a bin compartment's extent), matched by the
+        # longest prefix of the task's short name: {prefix: {condition: params}}.
+        by_task = dict(sequencer.get("stage_params") or {})
+        short = self.env_id.removesuffix("-v1")
+        matches = sorted((k for k in by_task if short.startswith(k)), key=len)
+        self.stage_params: dict[str, Any] = dict(by_task[matches[-1]]) if matches else {}
         self.perceiver = None
         if vision:
             self.perceiver = (self.sequencer.perceiver if self.sequencer is not None
@@ -206,7 +212,8 @@ class PSLEnv:
             if s >= len(self.plan):
                 continue
             region, condition = self.plan[s]
-            stage = Stage(region, held=self._held(s) if condition == "place" else None)
+            stage = Stage(region, held=self._held(s) if condition == "place" else None,
+                          params=self.stage_params.get(condition, {}))
             now = self._snapshot(i)
             robot = RobotState.from_agent(self.task.agent, i) if self.vision_conditions else None
             met[i] = self.conditions.met(condition, now, self._stage_start[i], stage, robot)

@@ -138,3 +138,24 @@ def test_wrist_observation_is_an_84px_uint8_frame():
         assert obs.float().std() > 1  # an image, not a blank
     finally:
         env.close()
+
+
+def test_task_condition_params_judge_a_place_in_its_compartment():
+    from mani_skill.utils.structs.pose import Pose
+
+    params = {"PickPlace": {"place": {"xy_box": [0.1, 0.125], "dz_min": 0.0, "dz_max": 0.1}}}
+    env = PSLEnv("PickPlaceCan", sequencer={"motion": {"mode": "teleport"},
+                                            "stage_params": params}, **{
+        k: v for k, v in FAST.items() if k != "sequencer"})
+    try:
+        env.reset(seed=0)
+        env.stage[:] = 1  # the plan's place stage: ("bin 1", "place"), holding the can
+        env._stage_start[0] = env._snapshot(0)
+        can = env.task.vocabulary["can"][0]
+        for label, expected in (("bin 1", True), ("bin 2", False)):
+            spot = env.task.vocabulary[label][0].pose.p.clone()
+            spot[:, 2] += 0.045
+            can.set_pose(Pose.create_from_pq(spot))
+            assert bool(env._conditions_met()[0]) is expected, label
+    finally:
+        env.close()

@@ -62,3 +62,9 @@ conditions:
   open: {threshold: 0.3}
   close: {threshold: 0.1}
   turn: {threshold: 0.5}
+
+# Per-task stage-condition thresholds, from each task's success check: {task prefix: {condition:
+# params}}, the longest matching prefix of the short name wins.
+stage_params:
+  PickPlace:
+    place: {xy_box: [0.1, 0.125], dz_min: 0.0, dz_max: 0.1}   # inside the compartment
