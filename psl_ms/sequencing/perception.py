@@ -18,12 +18,13 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
 
+from psl_ms.sequencing.configs import config_kwargs
 from psl_ms.sequencing.segmentation import ROBOT_BIT, label_bit, make_segmenter
 
 MAX_LABELS = 62
@@ -58,19 +59,9 @@ class PerceptionConfig:
     @classmethod
     def from_cfg(cls, cfg: Any = None) -> PerceptionConfig:
         """Build from a Hydra/OmegaConf node, a mapping or an instance; unknown keys are errors."""
-        if cfg is None:
-            return cls()
         if isinstance(cfg, cls):
             return cfg
-        if not isinstance(cfg, Mapping):
-            from omegaconf import OmegaConf
-
-            cfg = OmegaConf.to_container(cfg, resolve=True)
-        names = {f.name for f in fields(cls)}
-        unknown = set(cfg) - names
-        if unknown:
-            raise KeyError(f"unknown perception keys {sorted(unknown)}; known: {sorted(names)}")
-        kw = dict(cfg)
+        kw = config_kwargs(cls, cfg, "perception")
         if "cameras" in kw:
             kw["cameras"] = tuple(kw["cameras"])
         if "workspace" in kw:

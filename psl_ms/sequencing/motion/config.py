@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
+
+from psl_ms.sequencing.configs import config_kwargs
 
 
 @dataclass
@@ -62,21 +63,11 @@ class MotionConfig:
     @classmethod
     def from_cfg(cls, cfg: Any = None) -> MotionConfig:
         """Build from a Hydra/OmegaConf node, a mapping or an instance; unknown keys are errors."""
-        if cfg is None:
-            return cls()
         if isinstance(cfg, cls):
             return cfg
-        if not isinstance(cfg, Mapping):
-            from omegaconf import OmegaConf
-
-            cfg = OmegaConf.to_container(cfg, resolve=True)
-        names = {f.name for f in fields(cls)}
-        unknown = set(cfg) - names
-        if unknown:
-            raise KeyError(f"unknown motion keys {sorted(unknown)}; known: {sorted(names)}")
-        if cfg.get("mode", "plan") not in ("plan", "teleport"):
-            raise ValueError(f"motion.mode must be plan or teleport, not {cfg['mode']!r}")
-        kw = dict(cfg)
+        kw = config_kwargs(cls, cfg, "motion")
+        if kw.get("mode", "plan") not in ("plan", "teleport"):
+            raise ValueError(f"motion.mode must be plan or teleport, not {kw['mode']!r}")
         for key in ("grasp_offset", "place_offset"):
             if key in kw:
                 kw[key] = {"default": cls.__dataclass_fields__[key].default_factory()["default"],
