@@ -195,15 +195,16 @@ class PSLEnv:
             self._stage_start[i] = self._snapshot(i)
         return info
 
-    def _snapshot(self, i: int):
+    def _snapshot(self, i: int, lazy: bool = False):
         s = int(self.stage[i])
-        labels = sorted({self.plan[s][0], *([self._held(s)] if self._held(s) else [])})
+        held = self._held(s)
+        labels = sorted({self.plan[s][0], *([held] if held else [])})
         if self.vision_conditions:
             views = capture_cameras(self.task, list(self.perceiver.cfg.cameras))
             ids = {label: self.task.segmentation_ids(label) for label in labels}
             return self.perceiver.observe(views, ids, self.task.robot_segmentation_ids(),
                                           env_idx=i, scene_cloud=False)
-        return TruthSnapshot.capture(self.task, labels, env_idx=i)
+        return TruthSnapshot.capture(self.task, labels, env_idx=i, lazy=lazy)
 
     def _conditions_met(self) -> torch.Tensor:
         met = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
@@ -214,7 +215,7 @@ class PSLEnv:
             region, condition = self.plan[s]
             stage = Stage(region, held=self._held(s) if condition == "place" else None,
                           params=self.stage_params.get(condition, {}))
-            now = self._snapshot(i)
+            now = self._snapshot(i, lazy=True)
             robot = RobotState.from_agent(self.task.agent, i) if self.vision_conditions else None
             met[i] = self.conditions.met(condition, now, self._stage_start[i], stage, robot)
         return met

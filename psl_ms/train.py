@@ -146,7 +146,8 @@ class Workspace:
         while self.episode < cfg.train.episodes:
             action = self.agent.act(stacked.to(self.agent.device), self.step, eval_mode=False)
             obs, reward, terminated, truncated, info = self.env.step(action)
-            self.replay.add(action, reward, obs, terminated, truncated)
+            stored, terminal = self._at_success(reward, terminated)
+            self.replay.add(action, stored, obs, terminal, truncated | (terminated & ~terminal))
             stacked = stack.step(obs)
             ret += reward.to(ret.device)
             self.step += n
@@ -190,6 +191,24 @@ class Workspace:
             self.save()
             raise NonFiniteLoss(f"non-finite {', '.join(bad)} at step {self.step}; checkpoint "
                                 f"saved to {self.ckpt} (try a lower agent.lr)")
+
+    def _at_success(self, reward: torch.Tensor, terminated: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(reward, terminal) to store for a step; success is the only termination of a PSL
+        episode. With a dense reward, ending there without a value would make hovering near
+        success worth more than reaching it; `train.success_value` says what it is worth:
+        `absorbing` (default): success's reward forever after, r / (1 - γ), as an absorbing
+        state; `bootstrap`: the critic's own estimate, as DrQ-v2 on DeepMind Control (which
+        never terminates); `terminal`: nothing more."""
+        mode = self.cfg.train.get("success_value", "absorbing")
+        if mode == "absorbing":
+            forever = reward / (1 - float(self.cfg.agent.get("discount", 0.99)))
+            return torch.where(terminated.to(reward.device), forever, reward), terminated
+        if mode == "bootstrap":
+            return reward, torch.zeros_like(terminated)
+        if mode == "terminal":
+            return reward, terminated
+        raise ValueError(f"train.success_value must be absorbing, bootstrap or terminal: {mode!r}")
 
     def _log_train(self, metrics: dict[str, float], info: dict) -> None:
         row = {"step": self.step, "episode": self.episode, **metrics,

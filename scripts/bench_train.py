@@ -1,10 +1,11 @@
 """Env-steps/s of the PSL episode wrapper against the raw ManiSkill task (wrapper overhead).
 
-    python scripts/bench_train.py --env Lift --steps 400
+    python scripts/bench_train.py --env Lift --steps 100 --rounds 5
 
-Both run random actions with state observations on the CPU sim in the same process; the PSL
-side teleports between stages and checks the stage condition from simulator truth every step.
-Ends with one JSON line; the goal is an overhead of at most 10 %.
+All run random actions with state observations on the CPU sim in the same process, in
+interleaved chunks (rates over all rounds); the PSL side teleports between stages and checks the
+stage condition from simulator truth every step (or, `timeout_only`, never). Ends with one JSON
+line; the goal is an overhead of at most 10 %.
 """
 
 from __future__ import annotations
@@ -21,49 +22,67 @@ from psl_ms.env import PSLEnv
 from psl_ms.tasks import resolve
 
 
-def raw_rate(env_id: str, steps: int) -> float:
-    env = gym.make(env_id, obs_mode="state", sim_backend="physx_cpu", render_backend="none",
-                   control_mode="pd_ee_delta_pose", reward_mode="normalized_dense")
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for i in range(steps):
-        env.step(env.action_space.sample())
-        if i % 25 == 24:
-            env.reset(seed=i)
-    rate = steps / (time.perf_counter() - start)
-    env.close()
-    return rate
+class Runner:
+    """One env stepped with random actions in chunks; resets where an episode ends (the raw
+    task every 25 steps, a PSL stage's horizon)."""
 
+    def __init__(self, env, psl: bool):
+        self.env, self.psl, self.i = env, psl, 0
+        env.reset(seed=0)
 
-def psl_rate(env_id: str, steps: int, termination: str) -> float:
-    env = PSLEnv(env_id, obs="state", conditions="sim", termination=termination,
-                 sequencer={"motion": {"mode": "teleport"}})
-    env.reset(seed=0)
-    start = time.perf_counter()
-    for i in range(steps):
-        _, _, terminated, truncated, _ = env.step(torch.as_tensor(env.action_space.sample()))
-        if (terminated | truncated).any():
-            env.reset(seed=i)
-    rate = steps / (time.perf_counter() - start)
-    env.close()
-    return rate
+    def chunk(self, steps: int) -> float:
+        """Steps/s over the next `steps` steps."""
+        space = self.env.action_space
+        start = time.perf_counter()
+        for _ in range(steps):
+            self.i += 1
+            action = space.sample()
+            if self.psl:
+                _, _, terminated, truncated, _ = self.env.step(torch.as_tensor(action))
+                done = bool((terminated | truncated).any())
+            else:
+                self.env.step(action)
+                done = self.i % 25 == 0
+            if done:
+                self.env.reset(seed=self.i)
+        return steps / (time.perf_counter() - start)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Lift")
-    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--steps", type=int, default=100, help="steps per chunk")
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     env_id = resolve(args.env)
     torch.set_num_threads(1)
-    raw = raw_rate(env_id, args.steps)
-    psl = psl_rate(env_id, args.steps, "conditions")
-    timeout_only = psl_rate(env_id, args.steps, "timeout")
+    runners = {
+        "raw": Runner(gym.make(env_id, obs_mode="state", sim_backend="physx_cpu",
+                               render_backend="none", control_mode="pd_ee_delta_pose",
+                               reward_mode="normalized_dense"), psl=False),
+        "psl": Runner(PSLEnv(env_id, obs="state", conditions="sim", termination="conditions",
+                             sequencer={"motion": {"mode": "teleport"}}), psl=True),
+        "timeout_only": Runner(PSLEnv(env_id, obs="state", conditions="sim",
+                                      termination="timeout",
+                                      sequencer={"motion": {"mode": "teleport"}}), psl=True),
+    }
+    for r in runners.values():
+        r.chunk(25)  # warm-up
+    rates = {k: [] for k in runners}
+    for _ in range(args.rounds):  # interleaved: a busy machine slows all three alike
+        for k, r in runners.items():
+            rates[k].append(r.chunk(args.steps))
+    for r in runners.values():
+        r.env.close()
+    # Rates over all rounds (total steps / total time); the spread is the rounds' min–max.
+    total = {k: len(v) / sum(1 / r for r in v) for k, v in rates.items()}
     print(json.dumps({
-        "env": env_id, "steps": args.steps, "raw_sps": round(raw, 1),
-        "psl_sps": round(psl, 1), "psl_timeout_only_sps": round(timeout_only, 1),
-        "overhead": round(1 - psl / raw, 3),
-        "overhead_timeout_only": round(1 - timeout_only / raw, 3),
+        "env": env_id, "steps": args.steps * args.rounds, "rounds": args.rounds,
+        "raw_sps": round(total["raw"], 1), "psl_sps": round(total["psl"], 1),
+        "psl_timeout_only_sps": round(total["timeout_only"], 1),
+        "overhead": round(1 - total["psl"] / total["raw"], 3),
+        "overhead_timeout_only": round(1 - total["timeout_only"] / total["raw"], 3),
+        "round_sps": {k: [round(min(v), 1), round(max(v), 1)] for k, v in rates.items()},
     }))
 
 

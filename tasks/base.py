@@ -97,6 +97,11 @@ class PSLTaskEnv(BaseEnv):
         """Simulator pose of the first entity a label names (privileged truth)."""
         return self._vocabulary[label][0].pose
 
+    def grasp_site(self, label: str) -> torch.Tensor | None:
+        """World position (B, 3) where a top-down grasp of `label` should close, for objects
+        held by a part (a nut by its handle); None: over the object's centre."""
+        return None
+
     def is_grasped(self, label: str) -> torch.Tensor:
         return self.agent.is_grasping(self._vocabulary[label][0])
 

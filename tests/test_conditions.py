@@ -92,6 +92,9 @@ def test_grasp_needs_rise_and_cage():
     result = checker.evaluate("grasp", scene(cube=torch.zeros(0, 3)), start, stage, holding)
     assert not result.met and not result.valid
     assert checker.stats["grasp/vision/invalid"] == 1
+    lever = Stage("cube", params={"min_rise": None})  # a held handle turns, it does not rise
+    assert condition_met("grasp", start, start, lever, holding)
+    assert not condition_met("grasp", start, start, lever, pads((0.2, 0.2, 0.3), 0.0))
 
 
 def test_place_needs_the_object_in_the_target_region_and_released():
@@ -189,6 +192,8 @@ def test_sim_conditions():
     assert not condition_met("grasp", snapshot({"cube": (0.0, 0.0, 0.05)}), start, "cube")
     assert not condition_met("grasp", snapshot({"cube": (0.0, 0.0, 0.02)}, ["cube"]), start,
                              "cube")
+    held_still = snapshot({"cube": (0.0, 0.0, 0.02)}, ["cube"])
+    assert condition_met("grasp", held_still, start, Stage("cube", params={"min_rise": None}))
     on = snapshot({"nut": (0.2, 0.1, 0.01), "peg": (0.2, 0.1, 0.03)})
     held = snapshot({"nut": (0.2, 0.1, 0.01), "peg": (0.2, 0.1, 0.03)}, ["nut"])
     assert condition_met("place", on, on, Stage("peg", held="nut"))

@@ -18,6 +18,7 @@ from psl_ms.sequencing.perception import (
     Scene,
     backproject,
     capture_cameras,
+    handle_part,
     principal_axis_angle,
     statistical_outlier_mask,
     voxel_downsample,
@@ -180,6 +181,30 @@ def test_principal_axis_yaw(yaw):
     assert anisotropy > 0.8
     square = torch.rand(400, 3, generator=gen) * torch.tensor([0.05, 0.05, 0.02])
     assert principal_axis_angle(square)[1] < 0.3
+
+
+def test_handle_part_finds_the_narrow_end_and_the_body():
+    """A square ring (8.7 cm, 2 cm bars) with a 5 x 3.2 cm handle out along the ring's +x,
+    turned by 2 rad: the grasp goes 2.5 cm in from the handle's tip, the body is the ring's."""
+    gen = torch.Generator().manual_seed(0)
+    ring = (torch.rand(3000, 3, generator=gen) - 0.5) * torch.tensor([0.087, 0.087, 0.02])
+    ring = ring[(ring[:, :2].abs() > 0.0225).any(1)]
+    handle = (torch.rand(300, 3, generator=gen) - 0.5) * torch.tensor([0.05, 0.032, 0.02])
+    handle[:, 0] += 0.054
+    yaw = 2.0
+    rot = torch.tensor([[math.cos(yaw), -math.sin(yaw), 0.0],
+                        [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    origin = torch.tensor([0.1, -0.2, 0.01])
+    points = torch.cat([ring, handle]) @ rot.T + origin
+    axis, _ = principal_axis_angle(points)
+    grasp, body, direction = handle_part(points, axis, inset=0.025)
+    assert abs(math.remainder(direction - yaw, 2 * math.pi)) < 0.05
+    expected = rot @ torch.tensor([0.054, 0.0, 0.0]) + origin
+    assert torch.linalg.norm(grasp - expected) < 0.006
+    assert torch.linalg.norm(body[:2] - origin[:2]) < 0.01
+    bar = torch.rand(500, 3, generator=gen) * torch.tensor([0.1, 0.02, 0.02])
+    assert handle_part(bar, 0.0) is None  # both ends alike: no handle
+    assert handle_part(points[:5], axis) is None
 
 
 def test_principal_axis_about_a_horizontal_axis():

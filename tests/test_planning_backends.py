@@ -272,3 +272,26 @@ def test_local_model_plans_nut_assembly_round(tmp_path) -> None:
     assert plan.as_tuples() == NUT.plan, plan.raw
     again = planner.plan(NUT.description, NUT.labels)
     assert again.cached and again.raw == plan.raw
+
+
+def test_local_grammar_knows_the_hand() -> None:
+    """No grasp while holding, no place with an empty hand (but as the first step), none onto
+    the held object; no step twice and no region twice in a row. Runs without the model."""
+    from psl_ms.planning.backends.local_llm import LocalConfig, _Decoder
+    from psl_ms.planning.base import PlanRequest
+
+    decoder = object.__new__(_Decoder)
+    decoder.cfg = LocalConfig()
+    decoder.request = PlanRequest("p", "d", ("nut", "peg", "door"),
+                                  ("grasp", "place", "push", "open"))
+    labels, steps = decoder.options([])
+    assert ("peg", "place") in steps  # a first place: the object may start in the hand
+    labels, steps = decoder.options([("nut", "grasp")])
+    assert "nut" not in labels
+    assert not any(c == "grasp" for _, c in steps)
+    assert ("peg", "place") in steps and ("door", "push") in steps
+    labels, steps = decoder.options([("nut", "grasp"), ("peg", "place")])
+    assert not any(c == "place" for _, c in steps) and ("nut", "grasp") not in steps
+    assert ("door", "grasp") in steps
+    decoder.cfg = LocalConfig(hand=False)
+    assert ("peg", "grasp") in decoder.options([("nut", "grasp")])[1]

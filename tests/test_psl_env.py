@@ -88,16 +88,44 @@ def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
     handle = task.handle_position("silver_nut")[0].numpy()
     oracle.pick(handle, float(quaternion_yaw(nut.pose.q)[0]) + math.pi / 2, lift_z=0.08)
     assert task.agent.is_grasping(nut).all()
-    offset = nut.pose.p - task.agent.tcp_pose.p
+    lever = (nut.pose.p - task.agent.tcp_pose.p)[0]
+    assert lever[:2].norm() > 0.04  # held by the handle, 6 cm from the nut's centre
 
-    outcome = Sequencer(task, {"motion": {"mode": "teleport"}}).move_to(
+    outcome = Sequencer(task, {"motion": {"mode": "teleport", "grasp_part": {
+        "NutAssemblyRound": "handle"}}}).move_to(
         "silver peg", "place", torch.tensor([0]), held="silver nut")
     assert outcome.reached.all()
     peg = task.peg_position("silver_nut")[0]
-    assert torch.linalg.norm(task.agent.tcp_pose.p[0, :2] - peg[:2]) < 0.01
-    assert torch.allclose(nut.pose.p - task.agent.tcp_pose.p, offset, atol=0.01)
+    # The nut's centre, not the TCP, comes over the peg; the nut swung (the handle toward the
+    # robot, within reach) but stayed where it is in the hand.
+    assert torch.linalg.norm(nut.pose.p[0, :2] - peg[:2]) < 0.01
+    now = (nut.pose.p - task.agent.tcp_pose.p)[0]
+    assert abs(float(now.norm() - lever.norm())) < 0.01
+    assert float(task.agent.tcp_pose.p[0, 0]) < float(peg[0])  # on the robot's side
     oracle.grip(task.agent.tcp_pose.p[0].numpy(), oracle.tcp()[1], -1.0, steps=3)
     assert task.agent.is_grasping(nut).all()  # still in the hand after the jump
+
+
+@pytest.mark.parametrize("estimates", ["sim", "vision"])
+def test_nut_grasps_close_over_the_handle(make_env, estimates):
+    from psl_ms.sequencing.sequencer import Sequencer
+
+    kwargs = {} if estimates == "sim" else dict(
+        render_backend="cpu", sensor_configs={c: dict(width=128, height=128)
+                                              for c in ("global_left", "global_right")})
+    env = make_env("NutAssemblyRound-v1", **kwargs)
+    env.reset(seed=3)
+    task = env.unwrapped
+    handle = task.handle_position("silver_nut")[0]
+    centre = task.nut_actors["silver_nut"].pose.p[0]
+    handles = Sequencer(task, {"estimates": estimates, "motion": {
+        "mode": "teleport", "grasp_part": {"NutAssemblyRound": "handle"}}})
+    target, est = handles.target("silver nut", "grasp")
+    assert torch.linalg.norm(target.p[0, :2] - handle[:2]) < 0.012
+    assert torch.linalg.norm(est.position[0, :2] - centre[:2]) < 0.015
+    centres = Sequencer(task, {"estimates": estimates, "motion": {
+        "mode": "teleport", "grasp_part": {"NutAssemblyRound": "centre"}}})
+    assert torch.linalg.norm(centres.target("silver nut", "grasp")[0].p[0, :2] - handle[:2]) > 0.03
 
 
 def test_fixed_timeout_ablation_ignores_conditions():

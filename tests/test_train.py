@@ -72,3 +72,31 @@ def test_e2e_baseline_runs_from_the_same_cli(tmp_path):
     workspace.train()
     assert workspace.episode == 2 and workspace.step == 16
     workspace.env.close()
+
+
+def test_success_value_modes():
+    """Success ends a PSL episode: absorbing stores its reward forever (r / (1 - γ)) as a
+    terminal, bootstrap leaves the value to the critic, terminal cuts it."""
+    from types import SimpleNamespace
+
+    import torch
+    from omegaconf import OmegaConf
+
+    from psl_ms.train import Workspace
+
+    reward = torch.tensor([0.5, 1.0])
+    ended = torch.tensor([False, True])
+
+    def stored(mode):
+        fake = SimpleNamespace(cfg=OmegaConf.create({"train": {"success_value": mode},
+                                                     "agent": {"discount": 0.9}}))
+        return Workspace._at_success(fake, reward, ended)
+
+    r, terminal = stored("absorbing")
+    assert torch.allclose(r, torch.tensor([0.5, 10.0])) and terminal.tolist() == [False, True]
+    r, terminal = stored("bootstrap")
+    assert torch.equal(r, reward) and not terminal.any()
+    r, terminal = stored("terminal")
+    assert torch.equal(r, reward) and terminal.tolist() == [False, True]
+    with pytest.raises(ValueError):
+        stored("sometimes")

@@ -103,21 +103,25 @@ class TruthSnapshot:
     """Privileged state of some labels at one instant (for `conditions.source=sim`)."""
 
     positions: dict[str, torch.Tensor]
-    rotations: dict[str, torch.Tensor]
+    rotations: Mapping[str, torch.Tensor]
     """World rotation matrix of each label's first object."""
-    grasped: dict[str, bool]
+    grasped: Mapping[str, bool]
     joints: dict[str, float]
     """Position of the nearest active joint at or above each label's link (articulations)."""
 
     @classmethod
     def capture(cls, env: Any, labels: Sequence[str] | None = None, env_idx: int = 0,
-                objects: Mapping[str, Sequence[Any]] | None = None) -> TruthSnapshot:
+                objects: Mapping[str, Sequence[Any]] | None = None,
+                lazy: bool = False) -> TruthSnapshot:
         """Read labels' truth from a ManiSkill env whose `vocabulary` maps label → actors/links
-        (or from `objects`); positions from the task's `object_pose(label)` where it has one."""
+        (or from `objects`); positions from the task's `object_pose(label)` where it has one.
+
+        `lazy`: contact queries and rotations, which cost more than the rest of a step's check,
+        are read only when a condition asks: only for a snapshot used before the sim steps on."""
         u = getattr(env, "unwrapped", env)
         vocab = objects if objects is not None else u.vocabulary
         labels = list(vocab) if labels is None else list(labels)
-        positions, rotations, grasped, joints = {}, {}, {}, {}
+        positions, joints = {}, {}
         for label in labels:
             objs = list(vocab[label])
             if objects is None and hasattr(u, "object_pose"):  # the PSL task base's truth
@@ -126,12 +130,36 @@ class TruthSnapshot:
             else:
                 positions[label] = torch.stack(
                     [o.pose.p[env_idx].float().cpu() for o in objs]).mean(0)
-            rotations[label] = objs[0].pose.to_transformation_matrix()[env_idx, :3, :3].cpu()
-            grasped[label] = any(bool(u.agent.is_grasping(o)[env_idx]) for o in objs)
             q = _joint_qpos(objs[0], env_idx)
             if q is not None:
                 joints[label] = q
+        rotations = _Lazy(labels, lambda label: vocab[label][0].pose.to_transformation_matrix()[
+            env_idx, :3, :3].cpu())
+        grasped = _Lazy(labels, lambda label: any(
+            bool(u.agent.is_grasping(o)[env_idx]) for o in vocab[label]))
+        if not lazy:
+            rotations, grasped = dict(rotations), dict(grasped)
         return cls(positions, rotations, grasped, joints)
+
+
+class _Lazy(Mapping):
+    """A read-once mapping over fixed keys whose values are computed on first access."""
+
+    def __init__(self, keys: Sequence[str], compute):
+        self._keys, self._compute, self._values = list(keys), compute, {}
+
+    def __getitem__(self, key: str):
+        if key not in self._values:
+            if key not in self._keys:
+                raise KeyError(key)
+            self._values[key] = self._compute(key)
+        return self._values[key]
+
+    def __iter__(self):
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
 
 
 def _joint_qpos(obj: Any, env_idx: int) -> float | None:
@@ -301,7 +329,12 @@ def _grasp_vision(now: Scene, start: Scene, stage: Stage, robot: RobotState | No
     rise = float(z_now[2] - z_start[2])
     caged, n = is_caged(now.points(stage.label).cpu(), robot, p)
     reason = f"rise {rise:.3f}, {n} points between the pads, caged={caged}"
-    return Result(rise > p["min_rise"] and caged, rise, True, reason)
+    return Result(_risen(rise, p) and caged, rise, True, reason)
+
+
+def _risen(rise: float, p) -> bool:
+    """`min_rise: null` drops the rise test: a held lever or handle turns, it does not rise."""
+    return p["min_rise"] is None or rise > p["min_rise"]
 
 
 def _in_region(obj: torch.Tensor, target: torch.Tensor, p) -> tuple[bool, float]:
@@ -403,8 +436,10 @@ def _turn_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
 
 def _grasp_sim(now: TruthSnapshot, start: TruthSnapshot, stage, robot, p) -> Result:
     rise = float(now.positions[stage.label][2] - start.positions[stage.label][2])
+    if not _risen(rise, p):
+        return Result(False, rise, True, f"rise {rise:.3f}")
     grasped = now.grasped[stage.label]
-    return Result(rise > p["min_rise"] and grasped, rise, True, f"rise {rise:.3f}, {grasped=}")
+    return Result(grasped, rise, True, f"rise {rise:.3f}, {grasped=}")
 
 
 def _place_sim(now: TruthSnapshot, start, stage: Stage, robot, p) -> Result:

@@ -81,6 +81,8 @@ class Estimate:
     n_points: int
     yaw_confidence: float = 0.0
     """1 - λ₂/λ₁ of the xy covariance: 0 for a round or square footprint, where yaw is arbitrary."""
+    grasp: torch.Tensor | None = None
+    """Where a grasp closes when it differs from `position` (a handle; see `handle_part`)."""
 
     @property
     def valid(self) -> bool:
@@ -208,6 +210,60 @@ def principal_axis_angle(points: torch.Tensor, axis: Sequence[float] = (0.0, 0.0
     return angle, anisotropy
 
 
+def handle_part(points: torch.Tensor, yaw: float, slab: float = 0.025, inset: float = 0.018,
+                narrow: float = 0.7) -> tuple[torch.Tensor, torch.Tensor, float] | None:
+    """(grasp point, body centre, handle direction's yaw) of an object held by a handle: a part
+    narrower than the rest (width below `narrow` times the other end's) at one end of the
+    points' principal axis `yaw`.
+
+    Each end's slab of depth `slab` is measured across the axis; the narrow one is the handle,
+    grasped `inset` in from its tip, at its lateral and vertical centre; the body is the centre
+    of the points' extent without that slab. None when neither end is clearly narrower."""
+    if len(points) < 10:
+        return None
+    q = torch.tensor([0.02, 0.98], dtype=points.dtype, device=points.device)
+    u = torch.tensor([math.cos(yaw), math.sin(yaw)], dtype=points.dtype, device=points.device)
+    v = torch.stack([-u[1], u[0]])
+    s, t = points[:, :2] @ u, points[:, :2] @ v
+    ordered = s.sort().values  # tips from the 3rd point in: a narrow end has few points
+    lo, hi = ordered[2], ordered[-3]
+    ends = []
+    for sign, tip in ((1.0, hi), (-1.0, lo)):
+        inside = sign * (s - tip) > -slab
+        if int(inside.sum()) < 3:
+            return None
+        t_lo, t_hi = torch.quantile(t[inside], q)
+        ends.append((float(t_hi - t_lo), sign, tip, inside, (t_lo + t_hi) / 2))
+    ends.sort(key=lambda e: e[0])
+    (width, sign, tip, inside, t_mid), (other_width, *_) = ends
+    if width >= narrow * other_width or bool(inside.all()):
+        return None
+    z_lo, z_hi = torch.quantile(points[inside, 2], q)
+    rest = points[~inside]
+    body = (torch.quantile(rest, q[0], dim=0) + torch.quantile(rest, q[1], dim=0)) / 2
+    # The principal axis of a near-square body with a short handle wobbles: the handle's
+    # direction is the line from the body's centre through the handle's points.
+    u = points[inside, :2].mean(0) - body[:2]
+    u = u / u.norm().clamp(min=1e-9)
+    v = torch.stack([-u[1], u[0]])
+    s, t = points[:, :2] @ u, points[:, :2] @ v
+    ordered = s.sort().values
+    tip, tail = ordered[-3], ordered[2]
+    near = s > tip - slab
+    t_lo, t_hi = torch.quantile(t[near], q)
+    grasp_xy = (tip - inset) * u + (t_lo + t_hi) / 2 * v
+    grasp = torch.cat([grasp_xy, ((z_lo + z_hi) / 2).view(1)])
+    # The body's centre: half its width in from its far end (a ring, a pan: as deep as wide),
+    # which the handle's root, hard to tell from the body, does not pull toward itself.
+    far = s < tail + slab
+    body_lo, body_hi = torch.quantile(t[~near], q)
+    width = body_hi - body_lo
+    if int(far.sum()) >= 3 and width > 0:
+        body_xy = (tail + width / 2) * u + (body_lo + body_hi) / 2 * v
+        body = torch.cat([body_xy, body[2:]])
+    return grasp, body, float(torch.atan2(u[1], u[0]))
+
+
 def plane_basis(axis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Right-handed orthonormal (e1, e2) spanning the plane normal to `axis`; (x, y) for axis z."""
     ref = torch.tensor([1.0, 0.0, 0.0], dtype=axis.dtype, device=axis.device)
@@ -312,9 +368,11 @@ class Scene:
             drop |= self._bit(label)
         return self.cloud[self.inlier & ((self.bits & drop) == 0)]
 
-    def estimate(self, label: str, noise: bool = True) -> Estimate:
+    def estimate(self, label: str, noise: bool = True,
+                 handle: tuple[float, float] | None = None) -> Estimate:
         """Position (centre or mean of the label's points), yaw (principal axis in xy) and
-        confidence.
+        confidence; with `handle` = (slab, inset), also the grasp point on a handle and the body's
+        centre as the position (`handle_part`), where one is found.
 
         An empty or tiny mask gives confidence 0 and a NaN position, counted in `stats`; noise of
         `pose_noise_sigma` is added to valid positions unless `noise` is False.
@@ -331,12 +389,22 @@ class Scene:
             position = (lo + hi) / 2
         else:
             position = pts.mean(0)
-        if noise and self.cfg.pose_noise_sigma > 0:
-            position = position + self.cfg.pose_noise_sigma * torch.randn(
-                3, generator=self._generator, device="cpu").to(position)
         yaw, yaw_conf = principal_axis_angle(pts)
+        grasp = None
+        if handle is not None:
+            part = handle_part(pts, yaw, *handle)
+            if part is None:
+                self.stats["no_handle"] += 1
+            else:
+                grasp, position, yaw = part
+                yaw = wrap_half_pi(yaw)
+        if noise and self.cfg.pose_noise_sigma > 0:
+            shift = self.cfg.pose_noise_sigma * torch.randn(
+                3, generator=self._generator, device="cpu").to(position)
+            position = position + shift
+            grasp = None if grasp is None else grasp + shift
         confidence = min(1.0, n / max(self.cfg.full_confidence_points, 1))
-        return Estimate(position, yaw, confidence, n, yaw_conf)
+        return Estimate(position, yaw, confidence, n, yaw_conf, grasp)
 
 
 # --------------------------------------------------------------------------------------------

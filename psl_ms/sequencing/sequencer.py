@@ -30,11 +30,17 @@ from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
 
 @dataclass
 class Estimate:
-    """Where a label is: position (B, 3), yaw (B,), and how sure (B,) in [0, 1]."""
+    """Where a label is: position (B, 3), yaw (B,), how sure (B,) in [0, 1], and where a grasp
+    closes (B, 3): the position, or a handle's point when the object is held by one."""
 
     position: torch.Tensor
     yaw: torch.Tensor
     confidence: torch.Tensor
+    grasp: torch.Tensor | None = None
+
+    def __post_init__(self):
+        if self.grasp is None:
+            self.grasp = self.position
 
 
 @dataclass
@@ -80,17 +86,22 @@ class SimEstimator:
     def __init__(self, task: PSLTaskEnv, pose_noise_sigma: float = 0.0):
         self.task, self.sigma = task, pose_noise_sigma
 
-    def estimate(self, label: str) -> Estimate:
+    def estimate(self, label: str, part: str = "centre") -> Estimate:
+        """`part="handle"`: grasp at the task's grasp site for the label, where it has one, and
+        take the object's frame origin (its body's centre) as the position."""
         entity = self.task.vocabulary[label][0]
         device = self.task.device
-        if self.task.gpu_sim_enabled:
+        site = self.task.grasp_site(label) if part == "handle" else None
+        if self.task.gpu_sim_enabled or site is not None:
             position = entity.pose.p.to(device).float()
         else:
             position = visible_centre(entity).to(device)
+        grasp = position if site is None else site.to(device).float()
         if self.sigma > 0:
-            position = position + self.sigma * torch.randn_like(position)
+            shift = self.sigma * torch.randn_like(position)
+            position, grasp = position + shift, grasp + shift
         yaw = quaternion_yaw(entity.pose.q).to(device)
-        return Estimate(position, yaw, torch.ones(len(position), device=device))
+        return Estimate(position, yaw, torch.ones(len(position), device=device), grasp)
 
 
 class VisionEstimator:
@@ -111,12 +122,19 @@ class VisionEstimator:
         return self.perceiver.observe(views, ids, task.robot_segmentation_ids(), env_idx=i,
                                       scene_cloud=scene_cloud)
 
-    def estimate(self, label: str) -> Estimate:
-        rows = [self.scene(i, [label]).estimate(label) for i in range(self.task.num_envs)]
+    def estimate(self, label: str, part: str = "centre",
+                 handle: tuple[float, float] = (0.025, 0.018)) -> Estimate:
+        """`part="handle"`: grasp on the narrow end of the label's points (`handle_part`, with
+        `handle` = (slab, inset)), position at the rest's centre, where such an end is found."""
+        rows = [self.scene(i, [label]).estimate(label, handle=handle if part == "handle"
+                                                else None)
+                for i in range(self.task.num_envs)]
         device = self.task.device
-        return Estimate(torch.stack([r.position.float() for r in rows]).to(device),
-                        torch.tensor([r.yaw for r in rows], device=device),
-                        torch.tensor([r.confidence for r in rows], device=device))
+        position = torch.stack([r.position.float() for r in rows]).to(device)
+        grasp = torch.stack([(r.position if r.grasp is None else r.grasp).float()
+                             for r in rows]).to(device)
+        return Estimate(position, torch.tensor([r.yaw for r in rows], device=device),
+                        torch.tensor([r.confidence for r in rows], device=device), grasp)
 
 
 class Sequencer:
@@ -155,16 +173,59 @@ class Sequencer:
         kind = "place" if condition == "place" else "grasp"
         return self.motion.offset(kind, self.task.spec_id().removesuffix("-v1"))
 
-    def target(self, label: str, condition: str) -> tuple[Pose, Estimate]:
-        """TCP target for a stage (world frame, batched) and the estimate it came from."""
-        est = self.estimator.estimate(label)
-        p = est.position.clone()
-        p[:, 2] += self.offset(condition)
+    def estimate(self, label: str, part: str = "centre") -> Estimate:
+        if isinstance(self.estimator, VisionEstimator):
+            return self.estimator.estimate(
+                label, part, (self.motion.handle_slab, self.motion.handle_inset))
+        return self.estimator.estimate(label, part)
+
+    def target(self, label: str, condition: str, held: str | None = None,
+               turn: int = 0) -> tuple[Pose, Estimate]:
+        """TCP target for a stage (world frame, batched) and the estimate it came from.
+
+        Grasps close over the estimate, or over its handle where the task grasps by handles;
+        a place brings the held object's centre, not the TCP, over the region: an object held
+        off-centre (a nut by its handle) lands on its target."""
+        task_name = self.task.spec_id().removesuffix("-v1")
         if condition == "place":
+            est = self.estimate(label)
+            p = est.position.clone()
             closing = self._current_closing_yaw()  # keep the held object's orientation
+            if held is not None:
+                shift, swing = self._carry(held, p, task_name, turn)
+                p[:, :2] += shift
+                closing = closing + swing
         else:
+            est = self.estimate(label, self.motion.part(task_name))
+            p = est.grasp.clone()
             closing = self._nearest_closing(est.yaw + math.pi / 2)
+        p[:, 2] += self.offset(condition)
         return Pose.create_from_pq(p, top_down_quaternion(closing)), est
+
+    def _carry(self, held: str, region: torch.Tensor, task_name: str,
+               extra: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
+        """TCP shift (B, 2) from the region that puts a held object's centre over it, and the
+        turn (B,) about the vertical that goes with it: the object swings (in `place_turn`
+        steps, plus `extra` steps) so the TCP sits on the robot's side of the region, within
+        reach. Envs whose hand holds nothing get neither."""
+        task = self.task
+        grasped = task.agent.is_grasping(task.vocabulary[held][0])
+        lever = (task.agent.tcp_pose.p - self.estimate(held, self.motion.part(task_name)).position
+                 )[:, :2]
+        turn = torch.zeros(len(lever), device=lever.device)
+        step = self.motion.place_turn
+        if step > 0:
+            home = task.agent.robot.pose.p[:, :2].to(lever) - region[:, :2]
+            want = torch.atan2(home[:, 1], home[:, 0]) - torch.atan2(lever[:, 1], lever[:, 0])
+            want = torch.remainder(want + math.pi, 2 * math.pi) - math.pi
+            turn = step * (torch.round(want / step) + extra)
+        c, s = torch.cos(turn), torch.sin(turn)
+        swung = torch.stack([c * lever[:, 0] - s * lever[:, 1], s * lever[:, 0] + c * lever[:, 1]],
+                            -1)
+        small = lever.norm(dim=-1) < self.motion.place_turn_min_lever
+        turn = torch.where(grasped & ~small, turn, 0.0)
+        swung = torch.where(small[:, None], lever, swung)
+        return torch.where(grasped[:, None], swung, 0.0), turn
 
     def _current_closing_yaw(self) -> torch.Tensor:
         rot = self.task.agent.tcp_pose.to_transformation_matrix()[:, :3, 1]
@@ -177,15 +238,39 @@ class Sequencer:
         return yaw + math.pi * torch.round((current - yaw) / math.pi)
 
     # ----------------------------------------------------------------- moving
+    UNREACHED = ("ik_failed", "unreachable")
+
     def move_to(self, label: str, condition: str, env_idx: torch.Tensor,
                 held: str | None = None) -> MoveOutcome:
-        """Bring the TCP of envs `env_idx` to the stage target; carry `held` if grasped."""
+        """Bring the TCP of envs `env_idx` to the stage target; carry `held` if grasped. A place
+        the arm cannot reach with the held object turned one way is tried with it turned by
+        another `place_turn` step (each retry is a fallback)."""
         start = time.perf_counter()
-        target, _ = self.target(label, condition)
-        if self.mode == "plan":
-            return self.plan_and_execute(label, condition, target, env_idx, held, start)
-        reached, reason = self.teleport(target, env_idx, held)
-        return MoveOutcome(reached, time.perf_counter() - start, "teleport", reason=reason)
+        turns = (0, 1, -1, 2) if condition == "place" and held and self.motion.place_turn else (0,)
+        reached = torch.zeros(len(env_idx), dtype=torch.bool, device=self.task.device)
+        out = MoveOutcome(reached, 0.0, self.mode, reason=[""] * len(env_idx))
+        todo = torch.arange(len(env_idx), device=self.task.device)
+        for k, turn in enumerate(turns):
+            target, _ = self.target(label, condition, held, turn)
+            if self.mode == "plan":
+                step = self.plan_and_execute(label, condition, target, env_idx[todo], held, start)
+            else:
+                ok, reason = self.teleport(target, env_idx[todo], held)
+                step = MoveOutcome(ok, 0.0, "teleport", reason=reason)
+            out.fallback += step.fallback
+            for row, r in zip(todo.tolist(), step.reason, strict=True):
+                out.reason[row] = r
+            reached[todo] = step.reached
+            if k:
+                out.fallback += [f"place_turn {turn:+d}"] * int(step.reached.sum())
+            retry = torch.tensor([not ok and r in self.UNREACHED for ok, r in
+                                  zip(step.reached.tolist(), step.reason, strict=True)],
+                                 dtype=torch.bool, device=todo.device)
+            todo = todo[retry]
+            if len(todo) == 0:
+                break
+        out.seconds = time.perf_counter() - start
+        return out
 
     def plan_and_execute(self, label: str, condition: str, target: Pose,
                          env_idx: torch.Tensor, held: str | None, start: float) -> MoveOutcome:

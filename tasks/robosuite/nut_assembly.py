@@ -160,6 +160,10 @@ class NutAssemblyBase(PSLTaskEnv):
         offset = Pose.create_from_pq(torch.tensor([[geo.handle_x, 0.0, 0.0]], device=self.device))
         return (nut.pose * offset).p
 
+    def grasp_site(self, label: str) -> torch.Tensor | None:
+        geo = next((g for g in self.nuts if g.label == label), None)
+        return None if geo is None else self.handle_position(geo.key)
+
     def peg_position(self, key: str) -> torch.Tensor:
         return self.peg_actors[key].pose.p
 

@@ -19,6 +19,7 @@ local:                   # SmolLM2-135M-Instruct on CPU, decoding constrained to
   threads: 1             # torch threads; null: torch default (slower on busy small boxes)
   max_steps: 6
   distinct_steps: true   # no repeated step, no region twice in a row
+  hand: true             # no grasp while holding, no place empty-handed (but first), none onto the held
   calibration: 0.0       # 1: PMI against a content-free description (worse here)
   system: null
   examples: null         # null: built-in generic worked examples; [] for zero-shot

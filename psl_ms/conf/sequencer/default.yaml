@@ -33,6 +33,12 @@ motion:
   # the Panda's top-down reach from ManiSkill's (lower) base: 0.09 keeps the nut 1.5 cm clear.
   place_offset: {default: 0.125, NutAssembly: 0.09, NutAssemblySquare: 0.09,
                  NutAssemblyRound: 0.09}
+  # Where a grasp closes: centre (over the estimate) or handle (the narrow end of the object's
+  # points, or the task's grasp site with sim estimates): robosuite's nuts are held by handles.
+  grasp_part: {default: centre, NutAssembly: handle, NutAssemblySquare: handle,
+               NutAssemblyRound: handle}
+  handle_slab: 0.025           # m, depth of each end's slab compared for a handle
+  handle_inset: 0.018          # m in from the handle's tip: fingers clear of the nut's ring
   device: cpu
 
 perception:
@@ -68,3 +74,5 @@ conditions:
 stage_params:
   PickPlace:
     place: {xy_box: [0.1, 0.125], dz_min: 0.0, dz_max: 0.1}   # inside the compartment
+  Door:
+    grasp: {min_rise: null}    # the latch handle turns when held; it never rises

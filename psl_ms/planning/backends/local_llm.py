@@ -51,6 +51,10 @@ class LocalConfig:
     distinct_steps: bool = True
     """Never offer a step already in the plan, nor the previous step's region again (a stage
     starts by moving to its region; staying put is a loop, not a plan)."""
+    hand: bool = True
+    """The grammar knows the hand: no grasp while something is held, no place with nothing in
+    it (but as the first step: the task may start with the object in hand), never a place onto
+    the held object."""
     calibration: float = 0.0
     """0: raw log-probabilities; 1: minus those given a content-free description (PMI).
     Measured on the benchmark descriptions, 0.25 was no better than 0 and 0.5 or more worse."""
@@ -200,7 +204,7 @@ class LocalBackend:
     def cache_extra(self, request: PlanRequest) -> str:
         cfg = self.cfg
         return repr((self._digest, "constrained-v2", chat_messages(cfg, request), cfg.max_steps,
-                     cfg.distinct_steps, cfg.calibration, cfg.joint))
+                     cfg.distinct_steps, cfg.calibration, cfg.joint, cfg.hand))
 
     def complete(self, request: PlanRequest) -> str:
         import torch
@@ -311,8 +315,21 @@ class _Decoder:
         """Labels the next step may name, and the (label, condition) pairs still allowed."""
         req, distinct = self.request, self.cfg.distinct_steps
         last_region = steps[-1][0] if steps and distinct else None
+        held = None
+        for label, cond in steps:
+            held = label if cond == "grasp" else None if cond == "place" else held
+
+        def fits_hand(label: str, cond: str) -> bool:
+            if not self.cfg.hand:
+                return True
+            if cond == "grasp":
+                return held is None  # the hand is full
+            if cond == "place":  # something to place; a first place: it started in the hand
+                return label != held and (held is not None or not steps)
+            return True
+
         open_steps = {(label, cond) for label in req.labels for cond in req.conditions
-                      if not (distinct and (label, cond) in steps)}
+                      if not (distinct and (label, cond) in steps) and fits_hand(label, cond)}
         labels = [label for label in req.labels if label != last_region
                   and any((label, c) in open_steps for c in req.conditions)]
         return labels, open_steps

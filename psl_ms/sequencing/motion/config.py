@@ -58,6 +58,18 @@ class MotionConfig:
     grasp_offset: dict = field(default_factory=lambda: {"default": 0.03})
     """Height (m) of the TCP above a grasp estimate, per task (short name) with a default."""
     place_offset: dict = field(default_factory=lambda: {"default": 0.125})
+    grasp_part: dict = field(default_factory=lambda: {"default": "centre"})
+    """Where a grasp closes, per task: `centre` (over the estimate) or `handle` (a narrow part
+    at one end of the object's principal axis, e.g. a nut's handle)."""
+    handle_slab: float = 0.025
+    """Depth (m) of each end's slab compared when looking for a handle."""
+    handle_inset: float = 0.018
+    """Distance (m) in from the handle's tip where the fingers close."""
+    place_turn: float = 1.5707963267948966
+    """Steps (rad) in which a held object may turn about the vertical on its way to a place so
+    the TCP sits on the robot's side of the region (π/2 keeps square objects square); 0: never."""
+    place_turn_min_lever: float = 0.02
+    """Objects held closer than this (m) to their centre are not turned."""
     device: str = "cpu"
 
     @classmethod
@@ -68,7 +80,10 @@ class MotionConfig:
         kw = config_kwargs(cls, cfg, "motion")
         if kw.get("mode", "plan") not in ("plan", "teleport"):
             raise ValueError(f"motion.mode must be plan or teleport, not {kw['mode']!r}")
-        for key in ("grasp_offset", "place_offset"):
+        bad = set((kw.get("grasp_part") or {}).values()) - {"centre", "handle"}
+        if bad:
+            raise ValueError(f"motion.grasp_part values must be centre or handle, not {bad}")
+        for key in ("grasp_offset", "place_offset", "grasp_part"):
             if key in kw:
                 kw[key] = {"default": cls.__dataclass_fields__[key].default_factory()["default"],
                            **dict(kw[key])}
@@ -78,3 +93,7 @@ class MotionConfig:
         """Height above the estimate for a `grasp` or `place` target of a task."""
         table = self.grasp_offset if kind == "grasp" else self.place_offset
         return float(table.get(task, table["default"])) if task else float(table["default"])
+
+    def part(self, task: str | None = None) -> str:
+        """How a task's objects are grasped: `centre` or `handle`."""
+        return str(self.grasp_part.get(task, self.grasp_part["default"]))

@@ -141,7 +141,9 @@ class Mover:
         return top_down_pose(p, yaw)
 
     def _solutions(self, target: np.ndarray, q_start: np.ndarray, count: int) -> list[np.ndarray]:
-        variants = [target, target @ FLIP] if self.cfg.yaw_symmetric else [target]
+        # The flipped hand grasps the same, but it would swing a held object around.
+        symmetric = self.cfg.yaw_symmetric and self.checker.attached is None
+        variants = [target, target @ FLIP] if symmetric else [target]
         sols = [q for t in variants for q in self.ik.solve(t, q_start, self.checker.finger, count)]
         return sorted(sols, key=lambda q: float(np.abs(q - q_start).sum()))
 
