@@ -20,7 +20,13 @@ import gymnasium as gym
 import torch
 import torch.nn.functional as F
 
-from psl_ms.sequencing.conditions import RobotState, Stage, StageConditions, TruthSnapshot
+from psl_ms.sequencing.conditions import (
+    RobotState,
+    Stage,
+    StageConditions,
+    TruthSnapshot,
+    task_stage_params,
+)
 from psl_ms.sequencing.perception import Perceiver, capture_cameras
 from psl_ms.sequencing.sequencer import Sequencer
 from psl_ms.tasks import resolve
@@ -79,15 +85,11 @@ class PSLEnv:
         if method == "psl" and not self.plan:
             raise ValueError("a PSL episode needs a plan with at least one stage")
         self.horizon = (len(self.plan) * stage_horizon if method == "psl"
-                        else e2e_horizon or self.task_env.spec.max_episode_steps or 200)
+                        else e2e_horizon or gym.spec(self.env_id).max_episode_steps or 200)
         self.sequencer = Sequencer(self.task, sequencer) if method == "psl" else None
         self.conditions = StageConditions({"source": conditions, **dict(condition_cfg or {})})
-        # Per-task condition thresholds (e.g. a bin compartment's extent), matched by the
-        # longest prefix of the task's short name: {prefix: {condition: params}}.
-        by_task = dict(sequencer.get("stage_params") or {})
-        short = self.env_id.removesuffix("-v1")
-        matches = sorted((k for k in by_task if short.startswith(k)), key=len)
-        self.stage_params: dict[str, Any] = dict(by_task[matches[-1]]) if matches else {}
+        # Per-task condition thresholds (e.g. a bin compartment's extent).
+        self.stage_params = task_stage_params(sequencer.get("stage_params"), self.env_id)
         self.perceiver = None
         if vision:
             self.perceiver = (self.sequencer.perceiver if self.sequencer is not None
@@ -98,7 +100,9 @@ class PSLEnv:
         self.stage = torch.zeros(n, dtype=torch.long, device=self.device)
         self.stage_steps = torch.zeros(n, dtype=torch.long, device=self.device)
         self.elapsed = torch.zeros(n, dtype=torch.long, device=self.device)
-        self._stage_start: list[Any] = [None] * n
+        self._stage_start: list[Any] = [None] * n  # vision: each env's view at its stage start
+        self._truth_start: TruthSnapshot | None = None  # sim: every env's, batched
+        self._labels = sorted({region for region, _ in self.plan})
         self.frame_shape = self._frame_shape()
 
     # ------------------------------------------------------------ gym-like API
@@ -191,31 +195,52 @@ class PSLEnv:
             outcome = self.sequencer.move_to(region, condition, group, held=self._held(s))
             info["mp_time"] += outcome.seconds
             info["sequence_failed"] += int((~outcome.reached).sum())
-        for i in idx.tolist():
-            self._stage_start[i] = self._snapshot(i)
+        if self.vision_conditions:
+            for i in idx.tolist():
+                self._stage_start[i] = self._snapshot(i)
+        else:  # simulator truth of every env in one read; the sequenced envs' rows restart
+            now = TruthSnapshot.capture(self.task, self._labels, env_idx=None)
+            if self._truth_start is None:
+                self._truth_start = now
+            else:
+                self._truth_start.update(idx, now)
         return info
 
-    def _snapshot(self, i: int, lazy: bool = False):
+    def _snapshot(self, i: int):
+        """The cameras' view of env i's current stage labels (vision conditions)."""
         s = int(self.stage[i])
         held = self._held(s)
         labels = sorted({self.plan[s][0], *([held] if held else [])})
-        if self.vision_conditions:
-            views = capture_cameras(self.task, list(self.perceiver.cfg.cameras))
-            ids = {label: self.task.segmentation_ids(label) for label in labels}
-            return self.perceiver.observe(views, ids, self.task.robot_segmentation_ids(),
-                                          env_idx=i, scene_cloud=False)
-        return TruthSnapshot.capture(self.task, labels, env_idx=i, lazy=lazy)
+        views = capture_cameras(self.task, list(self.perceiver.cfg.cameras))
+        ids = {label: self.task.segmentation_ids(label) for label in labels}
+        return self.perceiver.observe(views, ids, self.task.robot_segmentation_ids(),
+                                      env_idx=i, scene_cloud=False)
+
+    def _stage_of(self, s: int) -> tuple[str, Stage]:
+        region, condition = self.plan[s]
+        return condition, Stage(region, held=self._held(s) if condition == "place" else None,
+                                params=self.stage_params.get(condition, {}))
 
     def _conditions_met(self) -> torch.Tensor:
         met = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        if not self.vision_conditions:
+            # Batched over envs, grouped by stage: on the GPU sim, no per-env host round trip.
+            now = TruthSnapshot.capture(self.task, self._labels, env_idx=None, lazy=True)
+            for s in torch.unique(self.stage).tolist():
+                if s >= len(self.plan):
+                    continue
+                rows = (self.stage == s).nonzero().squeeze(1)
+                condition, stage = self._stage_of(s)
+                met[rows] = self.conditions.met_batch(
+                    condition, now.select(rows), self._truth_start.select(rows), stage
+                ).to(self.device)
+            return met
         for i in range(self.num_envs):
             s = int(self.stage[i])
             if s >= len(self.plan):
                 continue
-            region, condition = self.plan[s]
-            stage = Stage(region, held=self._held(s) if condition == "place" else None,
-                          params=self.stage_params.get(condition, {}))
-            now = self._snapshot(i, lazy=True)
-            robot = RobotState.from_agent(self.task.agent, i) if self.vision_conditions else None
-            met[i] = self.conditions.met(condition, now, self._stage_start[i], stage, robot)
+            condition, stage = self._stage_of(s)
+            robot = RobotState.from_agent(self.task.agent, i)
+            met[i] = self.conditions.met(condition, self._snapshot(i), self._stage_start[i],
+                                         stage, robot)
         return met

@@ -1,7 +1,9 @@
 """Benchmark our planner (OMPL AIT* on the sphere model) against mplib, ManiSkill's planner.
 
-Both get the same start/goal queries and the same scene point cloud (sampled from the
-simulator's collision shapes, world frame, robot left out) in one run. Scenes: ManiSkill's
+Both get the same start/goal queries and the same scene point cloud in one run: sampled from the
+simulator's collision shapes (`--cloud sim`, complete) or seen by the two global RGB-D cameras
+through the perception pipeline (`--cloud camera`, what the Seq module plans against; the sides
+the cameras miss are missing), world frame, robot left out. Scenes: ManiSkill's
 PickCube table with a wall between start and goal and a block beside it, plus, when they are
 registered, this project's task scenes (`--tasks`). Every query's start and goal are free in the
 exact model (FCL on the simulator's hulls, with `--clearance`). Each successful path is then run
@@ -9,6 +11,7 @@ in the simulator through `pd_joint_pos`, counting contacts of the arm with any o
 
     python scripts/bench_sequencer.py                 # 20 wall scenes x 5 queries + task scenes
     python scripts/bench_sequencer.py --scenes 4 --queries 3 --no-exec   # quick look
+    python scripts/bench_sequencer.py --cloud camera  # against the cameras' partial cloud
 
 Ends with one JSON line of the figures.
 """
@@ -38,6 +41,8 @@ from psl_ms.sequencing.motion.ik import top_down_pose  # noqa: E402
 from psl_ms.sequencing.motion.mover import Mover  # noqa: E402
 from psl_ms.sequencing.motion.planner import parameterize  # noqa: E402
 from psl_ms.sequencing.motion.simcloud import sim_scene_points  # noqa: E402
+from psl_ms.sequencing.perception import Perceiver, capture_cameras  # noqa: E402
+from psl_ms.tasks.base import PSLTaskEnv  # noqa: E402
 
 WALL_HALF = (0.2, 0.01, 0.15)
 BLOCK_HALF = (0.04, 0.04, 0.1)
@@ -48,6 +53,13 @@ class WallsEnv(PickCubeEnv):
     """PickCube's table and cube, plus a wall and a block the bench places per scene."""
 
     SUPPORTED_ROBOTS = ["panda_wristcam", "panda"]
+
+    # The project's two global RGB-D cameras, for `--cloud camera`.
+    _default_sensor_configs = PSLTaskEnv._default_sensor_configs
+    global_camera_eyes = PSLTaskEnv.global_camera_eyes
+    global_camera_target = PSLTaskEnv.global_camera_target
+    global_camera_size = PSLTaskEnv.global_camera_size
+    global_camera_fov = PSLTaskEnv.global_camera_fov
 
     def _load_scene(self, options: dict):
         super()._load_scene(options)
@@ -160,6 +172,15 @@ def without_base(mover: Mover, cloud: np.ndarray, clearance: float = 0.03) -> np
     return cloud[~near]
 
 
+def camera_cloud(env, perceiver: Perceiver) -> np.ndarray:
+    """The scene as the two global RGB-D cameras see it (robot removed, cleaned, voxelised):
+    what the Seq module plans against; the sides the cameras do not see are missing."""
+    task = env.unwrapped
+    views = capture_cameras(task, list(perceiver.cfg.cameras))
+    robot = sorted(int(link.per_scene_id[0]) for link in task.agent.robot.links)
+    return perceiver.observe(views, {}, robot).scene_cloud.cpu().numpy()
+
+
 def set_arm(env, q: np.ndarray) -> None:
     base = env.unwrapped
     robot = base.agent.robot
@@ -205,6 +226,9 @@ def main() -> None:
                     help="budget per query for both planners (default: motion.planning_time)")
     ap.add_argument("--clearance", type=float, default=0.01, help="exact clearance of queries")
     ap.add_argument("--spacing", type=float, default=0.0075, help="cloud point spacing (m)")
+    ap.add_argument("--cloud", choices=("sim", "camera"), default="sim",
+                    help="sim: sampled from the collision shapes (complete); camera: the two "
+                    "global RGB-D views through the perception pipeline (partial)")
     ap.add_argument("--no-exec", action="store_true", help="skip execution in the simulator")
     ap.add_argument("--no-mplib", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
@@ -224,14 +248,18 @@ def main() -> None:
     except ImportError:
         pass
 
+    perceiver = Perceiver() if args.cloud == "camera" else None
     load_start = os.getloadavg()[0]
     rng = np.random.default_rng(args.seed)
     mover = None
     rows = []
     scene_times, peer_scene_times = [], []
     for env_id, n_scenes in envs:
+        cams = {} if args.cloud == "sim" else dict(
+            render_backend="cpu", sensor_configs={c: dict(width=128, height=128)
+                                                  for c in ("global_left", "global_right")})
         env = gym.make(env_id, robot_uids="panda_wristcam", obs_mode="state", render_mode=None,
-                       sim_backend="physx_cpu")
+                       sim_backend="physx_cpu", **cams)
         if mover is None:
             mover = Mover(cfg, urdf_path=env.unwrapped.agent.urdf_path, seed=args.seed)
         vel = mover.model.velocity_limits * cfg.velocity_scale
@@ -242,7 +270,9 @@ def main() -> None:
             sides = arrange_walls(env, rng) if env_id == "PSLBenchWalls-v1" else None
             env.unwrapped.scene.step()
             mover.base = base_pose(env)
-            cloud = without_base(mover, sim_scene_points(env, spacing=args.spacing, seed=scene))
+            cloud = (sim_scene_points(env, spacing=args.spacing, seed=scene)
+                     if args.cloud == "sim" else camera_cloud(env, perceiver))
+            cloud = without_base(mover, cloud)
             scene_times.append(mover.set_scene(cloud))
             if peer is not None:
                 peer_scene_times.append(peer.set_scene(cloud))
@@ -315,7 +345,7 @@ def main() -> None:
                            for k in {r["ours_fallback"] for r in rows if r["ours_fallback"]}},
                 failures={k: sum(r["ours_failure"] == k for r in rows)
                           for k in {r["ours_failure"] for r in rows if r["ours_failure"]}})
-    result = dict(bench="sequencer", queries=len(rows), planning_time_s=budget,
+    result = dict(bench="sequencer", cloud=args.cloud, queries=len(rows), planning_time_s=budget,
                   envs=[e for e, _ in envs], cpus=os.cpu_count(),
                   load_average_start=load_start, load_average_end=os.getloadavg()[0], ours=ours)
     if not args.no_mplib:

@@ -32,17 +32,27 @@ import json
 import statistics
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
+from omegaconf import OmegaConf
 
 import psl_ms  # noqa: F401  (registers the tasks)
-from psl_ms.sequencing.conditions import RobotState, Stage, StageConditions, TruthSnapshot
+from psl_ms.sequencing.conditions import (
+    RobotState,
+    Stage,
+    StageConditions,
+    TruthSnapshot,
+    task_stage_params,
+)
 from psl_ms.sequencing.perception import Perceiver, Scene, capture_cameras
 from psl_ms.tasks import resolve
 from psl_ms.tasks.names import registered_ids, spec
+
+CONF = Path(__file__).resolve().parents[1] / "psl_ms" / "conf"
 
 
 def shape_corners(shape: Any) -> np.ndarray:
@@ -166,6 +176,8 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
         return None
     task = env.unwrapped
     checker = StageConditions(overrides)
+    stage_params = task_stage_params(OmegaConf.to_container(OmegaConf.load(
+        CONF / "sequencer" / "default.yaml")).get("stage_params"), env_id)
     counts: dict[str, dict[str, int]] = {}
     events: dict[str, dict[str, Any]] = {}
     state: dict[str, Any] = {}
@@ -197,9 +209,9 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
             return
         label, name = plan[k]
         held = next((lab for lab, c in reversed(plan[:k]) if c == "grasp"), None)
-        # Task thresholds where the task states them (its success check), else the config's.
-        params = task.condition_params(label, name) if hasattr(task, "condition_params") else {}
-        stage = Stage(label, held=held if name == "place" else None, params=params)
+        # The task's thresholds from the config (`sequencer.stage_params`), as PSLEnv uses.
+        stage = Stage(label, held=held if name == "place" else None,
+                      params=stage_params.get(name, {}))
         state["step"] += 1
         first = state["first"]
         sim_met = checker.met(name, TruthSnapshot.capture(env), state["start"][1], stage)

@@ -218,6 +218,40 @@ def test_sim_conditions():
     assert not result.valid
 
 
+def test_batched_sim_conditions_match_each_env():
+    """met_batch over a (B,)-batched snapshot gives each env's own answer; select and update
+    address rows."""
+    starts = [snapshot({"cube": (0.0, 0.0, 0.02), "bin": (0.3, 0.0, 0.0)},
+                       joints={"cube": 0.0}) for _ in range(3)]
+    nows = [snapshot({"cube": (0.0, 0.0, 0.05), "bin": (0.3, 0.0, 0.0)}, ["cube"],
+                     joints={"cube": 0.4}),
+            snapshot({"cube": (0.0, 0.0, 0.025), "bin": (0.3, 0.0, 0.0)}, ["cube"],
+                     joints={"cube": 0.1}),
+            snapshot({"cube": (0.3, 0.01, 0.03), "bin": (0.3, 0.0, 0.0)}, joints={"cube": 0.0})]
+
+    def stack(snaps):
+        first = snaps[0]
+        return TruthSnapshot(
+            {k: torch.stack([s.positions[k] for s in snaps]) for k in first.positions},
+            {k: torch.stack([s.rotations[k] for s in snaps]) for k in first.rotations},
+            {k: torch.tensor([s.grasped[k] for s in snaps]) for k in first.grasped},
+            {k: torch.tensor([s.joints[k] for s in snaps]) for k in first.joints})
+
+    now, start = stack(nows), stack(starts)
+    checker = StageConditions()
+    for name, stage in (("grasp", Stage("cube")), ("place", Stage("bin", held="cube")),
+                        ("push", Stage("cube")), ("open", Stage("cube"))):
+        batch = checker.met_batch(name, now, start, stage)
+        each = [checker.met(name, n, s, stage) for n, s in zip(nows, starts, strict=True)]
+        assert batch.tolist() == each, name
+    assert checker.met_batch("grasp", now, start, Stage("cube")).tolist() == [True, False, False]
+    rows = torch.tensor([2, 0])
+    assert checker.met_batch("grasp", now.select(rows), start.select(rows),
+                             Stage("cube")).tolist() == [False, True]
+    start.update(torch.tensor([0]), now)  # env 0's stage restarts where it is now
+    assert checker.met_batch("grasp", now, start, Stage("cube")).tolist() == [False] * 3
+
+
 def test_config_and_unknown_names():
     checker = StageConditions({"source": "sim", "push": {"distance": 0.2}})
     assert checker.source == "sim" and checker.defaults["push"]["distance"] == 0.2

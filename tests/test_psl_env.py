@@ -148,6 +148,11 @@ def test_e2e_has_no_stages_and_the_task_horizon():
         assert truncated.all() and "condition_met" not in info
     finally:
         env.close()
+    env = PSLEnv("Lift", method="e2e", obs="state")
+    try:
+        assert env.horizon == 100  # the task's registered max_episode_steps
+    finally:
+        env.close()
 
 
 def test_bad_options_are_rejected():
@@ -178,7 +183,6 @@ def test_task_condition_params_judge_a_place_in_its_compartment():
     try:
         env.reset(seed=0)
         env.stage[:] = 1  # the plan's place stage: ("bin 1", "place"), holding the can
-        env._stage_start[0] = env._snapshot(0)
         can = env.task.vocabulary["can"][0]
         for label, expected in (("bin 1", True), ("bin 2", False)):
             spot = env.task.vocabulary[label][0].pose.p.clone()

@@ -100,46 +100,91 @@ class Result:
 
 @dataclass
 class TruthSnapshot:
-    """Privileged state of some labels at one instant (for `conditions.source=sim`)."""
+    """Privileged state of some labels at one instant (for `conditions.source=sim`): of one env
+    (positions (3,), bools, floats) or, from `capture(env_idx=None)`, of every env at once
+    (positions (B, 3), bool/float tensors (B,)) for `StageConditions.met_batch`."""
 
-    positions: dict[str, torch.Tensor]
+    positions: Mapping[str, torch.Tensor]
     rotations: Mapping[str, torch.Tensor]
     """World rotation matrix of each label's first object."""
-    grasped: Mapping[str, bool]
-    joints: dict[str, float]
+    grasped: Mapping[str, Any]
+    joints: Mapping[str, Any]
     """Position of the nearest active joint at or above each label's link (articulations)."""
 
     @classmethod
-    def capture(cls, env: Any, labels: Sequence[str] | None = None, env_idx: int = 0,
+    def capture(cls, env: Any, labels: Sequence[str] | None = None, env_idx: int | None = 0,
                 objects: Mapping[str, Sequence[Any]] | None = None,
                 lazy: bool = False) -> TruthSnapshot:
         """Read labels' truth from a ManiSkill env whose `vocabulary` maps label → actors/links
         (or from `objects`); positions from the task's `object_pose(label)` where it has one.
+        `env_idx=None`: every env, batched (tensors stay on the sim's device).
 
         `lazy`: contact queries and rotations, which cost more than the rest of a step's check,
         are read only when a condition asks: only for a snapshot used before the sim steps on."""
         u = getattr(env, "unwrapped", env)
         vocab = objects if objects is not None else u.vocabulary
         labels = list(vocab) if labels is None else list(labels)
+
+        def rows(value: torch.Tensor) -> torch.Tensor:
+            if env_idx is None:
+                return value
+            return value[min(env_idx, len(value) - 1)].cpu()
+
         positions, joints = {}, {}
         for label in labels:
             objs = list(vocab[label])
             if objects is None and hasattr(u, "object_pose"):  # the PSL task base's truth
-                truth = u.object_pose(label).p
-                positions[label] = truth[min(env_idx, len(truth) - 1)].float().cpu()
+                positions[label] = rows(u.object_pose(label).p.float())
             else:
-                positions[label] = torch.stack(
-                    [o.pose.p[env_idx].float().cpu() for o in objs]).mean(0)
-            q = _joint_qpos(objs[0], env_idx)
+                positions[label] = torch.stack([rows(o.pose.p.float()) for o in objs]).mean(0)
+            q = _joint_qpos(objs[0])
             if q is not None:
-                joints[label] = q
-        rotations = _Lazy(labels, lambda label: vocab[label][0].pose.to_transformation_matrix()[
-            env_idx, :3, :3].cpu())
-        grasped = _Lazy(labels, lambda label: any(
-            bool(u.agent.is_grasping(o)[env_idx]) for o in vocab[label]))
+                joints[label] = rows(q) if env_idx is None else float(rows(q))
+        rotations = _Lazy(labels, lambda label: rows(
+            vocab[label][0].pose.to_transformation_matrix()[:, :3, :3]))
+
+        def grasp(label: str):
+            held = torch.stack([u.agent.is_grasping(o) for o in vocab[label]]).any(0)
+            return rows(held) if env_idx is None else bool(rows(held))
+
+        grasped = _Lazy(labels, grasp)
         if not lazy:
             rotations, grasped = dict(rotations), dict(grasped)
         return cls(positions, rotations, grasped, joints)
+
+    @property
+    def batched(self) -> bool:
+        return any(p.dim() == 2 for p in self.positions.values())
+
+    def as_batch(self) -> TruthSnapshot:
+        """This snapshot with a leading env axis of 1 if it has none (values read lazily)."""
+        if self.batched or not self.positions:
+            return self
+        keys = list(self.positions)
+
+        def one(mapping, make):
+            return _Lazy([k for k in keys if k in mapping], lambda k: make(mapping[k]))
+
+        return TruthSnapshot({k: v.unsqueeze(0) for k, v in self.positions.items()},
+                             one(self.rotations, lambda r: r.unsqueeze(0)),
+                             one(self.grasped, lambda g: torch.tensor([bool(g)])),
+                             {k: torch.tensor([float(q)]) for k, q in self.joints.items()})
+
+    def select(self, rows: torch.Tensor) -> TruthSnapshot:
+        """The envs `rows` of a batched snapshot (lazy values stay lazy)."""
+        def pick(mapping):
+            return _Lazy(list(mapping), lambda k: mapping[k][rows])
+
+        return TruthSnapshot({k: v[rows] for k, v in self.positions.items()},
+                             pick(self.rotations), pick(self.grasped),
+                             {k: v[rows] for k, v in self.joints.items()})
+
+    def update(self, rows: torch.Tensor, other: TruthSnapshot) -> None:
+        """Overwrite envs `rows` of this batched, eager snapshot with those of `other`."""
+        for field_name in ("positions", "rotations", "grasped", "joints"):
+            mine, theirs = getattr(self, field_name), getattr(other, field_name)
+            for k in mine:
+                mine[k][rows] = theirs[k][rows].to(mine[k].device)
 
 
 class _Lazy(Mapping):
@@ -162,13 +207,13 @@ class _Lazy(Mapping):
         return len(self._keys)
 
 
-def _joint_qpos(obj: Any, env_idx: int) -> float | None:
+def _joint_qpos(obj: Any) -> torch.Tensor | None:
+    """Positions (B,) of the nearest active joint at or above a link; None for actors."""
     link = obj
     while link is not None and getattr(link, "joint", None) is not None:
         joint = link.joint
         if joint.active_index is not None:
-            qpos = joint.articulation.get_qpos()
-            return float(qpos[min(env_idx, len(qpos) - 1), int(joint.active_index)])
+            return joint.articulation.get_qpos()[:, int(joint.active_index)].float()
         link = joint.parent_link
     return None
 
@@ -276,15 +321,28 @@ class StageConditions:
                  stage: Stage | str, robot: RobotState | None = None) -> Result:
         stage = stage if isinstance(stage, Stage) else Stage(str(getattr(stage, "region", stage)))
         p = self.params(name, stage)
-        kind = "sim" if isinstance(now, TruthSnapshot) else "vision"
-        if name == "place":
-            p["cage"] = self.defaults["grasp"]
-        fn: Callable[..., Result] = _CHECKS[kind][name]
-        result = fn(now, start, stage, robot, p)
+        if isinstance(now, TruthSnapshot):
+            met, value = _SIM[name](now.as_batch(), start.as_batch(), stage, p)
+            value = float(value[0])
+            result = Result(bool(met[0]), value, not math.isnan(value),
+                            "label has no joint" if math.isnan(value) else f"{name} {value:.3f}")
+            kind = "sim"
+        else:
+            if name == "place":
+                p["cage"] = self.defaults["grasp"]
+            result = _VISION[name](now, start, stage, robot, p)
+            kind = "vision"
         self.stats[f"{name}/{kind}/{'met' if result.met else 'not_met'}"] += 1
         if not result.valid:
             self.stats[f"{name}/{kind}/invalid"] += 1
         return result
+
+    def met_batch(self, name: str, now: TruthSnapshot, start: TruthSnapshot,
+                  stage: Stage) -> torch.Tensor:
+        """Simulator-truth condition of many envs at once: batched snapshots in, (B,) bools
+        out, no host round trip per env (the GPU sim's path)."""
+        met, _ = _SIM[name](now.as_batch(), start.as_batch(), stage, self.params(name, stage))
+        return met
 
     def met(self, name: str, now: Scene | TruthSnapshot, start: Scene | TruthSnapshot,
             stage: Stage | str, robot: RobotState | None = None) -> bool:
@@ -340,13 +398,8 @@ def _risen(rise: float, p) -> bool:
 def _in_region(obj: torch.Tensor, target: torch.Tensor, p) -> tuple[bool, float]:
     """Within `xy_tol` of the target in xy (or inside the world-axis box of half-sizes `xy_box`,
     e.g. a bin compartment) and `dz_min` ≤ z − z_target ≤ `dz_max`."""
-    d = obj - target
-    dxy = float(d[:2].norm())
-    if p["xy_box"] is not None:
-        inside = bool((d[:2].abs() <= torch.as_tensor(p["xy_box"], dtype=d.dtype)).all())
-    else:
-        inside = dxy <= p["xy_tol"]
-    return inside and p["dz_min"] <= float(d[2]) <= p["dz_max"], dxy
+    inside, dxy = _in_region_batch((obj - target).view(1, 3), p)
+    return bool(inside[0]), float(dxy[0])
 
 
 def _place_vision(now: Scene, start, stage: Stage, robot, p) -> Result:
@@ -363,11 +416,7 @@ def _place_vision(now: Scene, start, stage: Stage, robot, p) -> Result:
 
 
 def _displacement(now: torch.Tensor, start: torch.Tensor, direction) -> float:
-    d = now[:2] - start[:2]
-    if direction is None:
-        return float(d.norm())
-    u = torch.as_tensor(direction, dtype=d.dtype)[:2]
-    return float(d @ (u / u.norm()))
+    return float(_along((now[:2] - start[:2]).view(1, 2), direction)[0])
 
 
 def _push_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
@@ -432,69 +481,111 @@ def _turn_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
 
 
 # sim ------------------------------------------------------------------------------------------
+# Batched over envs: each takes snapshots with a leading env axis and returns (met, value), (B,).
 
 
-def _grasp_sim(now: TruthSnapshot, start: TruthSnapshot, stage, robot, p) -> Result:
-    rise = float(now.positions[stage.label][2] - start.positions[stage.label][2])
-    if not _risen(rise, p):
-        return Result(False, rise, True, f"rise {rise:.3f}")
-    grasped = now.grasped[stage.label]
-    return Result(grasped, rise, True, f"rise {rise:.3f}, {grasped=}")
+def _grasp_sim(now: TruthSnapshot, start: TruthSnapshot, stage, p):
+    rise = now.positions[stage.label][:, 2] - start.positions[stage.label][:, 2]
+    risen = torch.ones_like(rise, dtype=torch.bool) if p["min_rise"] is None else \
+        rise > p["min_rise"]
+    if not bool(risen.any()):  # skip the contact query: nothing rose
+        return risen, rise
+    return risen & now.grasped[stage.label].to(risen.device), rise
 
 
-def _place_sim(now: TruthSnapshot, start, stage: Stage, robot, p) -> Result:
+def _place_sim(now: TruthSnapshot, start, stage: Stage, p):
     if stage.held is None:
         raise ValueError("place needs stage.held: the label of the object being placed")
-    inside, dxy = _in_region(now.positions[stage.held], now.positions[stage.label], p)
-    released = not (p["require_release"] and now.grasped[stage.held])
-    return Result(inside and released, dxy, True, f"dxy {dxy:.3f}, released={released}")
+    d = now.positions[stage.held] - now.positions[stage.label]
+    inside, dxy = _in_region_batch(d, p)
+    if p["require_release"] and bool(inside.any()):
+        inside = inside & ~now.grasped[stage.held].to(inside.device)
+    return inside, dxy
 
 
-def _push_sim(now: TruthSnapshot, start: TruthSnapshot, stage, robot, p) -> Result:
-    moved = _displacement(now.positions[stage.label], start.positions[stage.label],
-                          p["direction"])
-    return Result(moved >= p["distance"], moved, True, f"moved {moved:.3f}")
+def _push_sim(now: TruthSnapshot, start: TruthSnapshot, stage, p):
+    d = now.positions[stage.label][:, :2] - start.positions[stage.label][:, :2]
+    moved = _along(d, p["direction"])
+    return moved >= p["distance"], moved
 
 
 def _joint_change(now: TruthSnapshot, start: TruthSnapshot, stage: Stage, ref_key: str, p
-                  ) -> float | None:
+                  ) -> torch.Tensor | None:
     label = p["joint_label"] or stage.label
     if label not in now.joints:
         return None
-    ref = p[ref_key] if p[ref_key] is not None else start.joints[label]
-    return abs(now.joints[label] - float(ref))
+    ref = start.joints[label] if p[ref_key] is None else float(p[ref_key])
+    return (now.joints[label] - ref).abs()
 
 
-def _open_sim(now, start, stage, robot, p) -> Result:
+def _no_joint(now: TruthSnapshot):
+    n = len(next(iter(now.positions.values())))
+    return torch.zeros(n, dtype=torch.bool), torch.full((n,), float("nan"))
+
+
+def _open_sim(now, start, stage, p):
     opening = _joint_change(now, start, stage, "closed_qpos", p)
     if opening is None:
-        return _invalid("label has no joint")
-    return Result(opening >= p["threshold"], opening, True, f"opening {opening:.3f}")
+        return _no_joint(now)
+    return opening >= p["threshold"], opening
 
 
-def _close_sim(now, start, stage, robot, p) -> Result:
+def _close_sim(now, start, stage, p):
     opening = _joint_change(now, start, stage, "closed_qpos", p)
     if opening is None:
-        return _invalid("label has no joint")
+        return _no_joint(now)
     if p["closed_qpos"] is not None:
-        return Result(opening <= p["threshold"], opening, True, f"opening {opening:.3f}")
-    return Result(opening >= p["threshold"], opening, True, f"moved {opening:.3f}")
+        return opening <= p["threshold"], opening
+    return opening >= p["threshold"], opening  # no closed reference: moved since the start
 
 
-def _turn_sim(now: TruthSnapshot, start: TruthSnapshot, stage: Stage, robot, p) -> Result:
+def _turn_sim(now: TruthSnapshot, start: TruthSnapshot, stage: Stage, p):
     turned = _joint_change(now, start, stage, "zero_qpos", p)
     if turned is None:  # a free body: rotation about the axis between the two snapshots
-        rel = now.rotations[stage.label] @ start.rotations[stage.label].T
-        axis = torch.as_tensor(p["axis"], dtype=rel.dtype)
+        rel = now.rotations[stage.label] @ start.rotations[stage.label].transpose(-1, -2)
+        axis = torch.as_tensor(p["axis"], dtype=rel.dtype, device=rel.device)
         e1, e2 = plane_basis(axis / axis.norm())
         v = rel @ e1
-        turned = abs(math.atan2(float(v @ e2), float(v @ e1)))
-    return Result(turned >= p["threshold"], turned, True, f"turned {turned:.3f}")
+        turned = torch.atan2(v @ e2, v @ e1).abs()
+    return turned >= p["threshold"], turned
 
 
-_CHECKS: dict[str, dict[str, Callable[..., Result]]] = {
-    "vision": {"grasp": _grasp_vision, "place": _place_vision, "push": _push_vision,
-               "open": _open_vision, "close": _close_vision, "turn": _turn_vision},
-    "sim": {"grasp": _grasp_sim, "place": _place_sim, "push": _push_sim,
-            "open": _open_sim, "close": _close_sim, "turn": _turn_sim},
+def _in_region_batch(d: torch.Tensor, p) -> tuple[torch.Tensor, torch.Tensor]:
+    """Which offsets d (B, 3) of an object from its target are inside the target region (see
+    `_in_region`), and their xy distances."""
+    dxy = d[:, :2].norm(dim=-1)
+    if p["xy_box"] is not None:
+        box = torch.as_tensor(p["xy_box"], dtype=d.dtype, device=d.device)
+        inside = (d[:, :2].abs() <= box).all(-1)
+    else:
+        inside = dxy <= p["xy_tol"]
+    return inside & (d[:, 2] >= p["dz_min"]) & (d[:, 2] <= p["dz_max"]), dxy
+
+
+def _along(d: torch.Tensor, direction) -> torch.Tensor:
+    """Length of xy displacements (B, 2), or their component along `direction`."""
+    if direction is None:
+        return d.norm(dim=-1)
+    u = torch.as_tensor(direction, dtype=d.dtype, device=d.device)[:2]
+    return d @ (u / u.norm())
+
+
+_SIM: dict[str, Callable[..., tuple[torch.Tensor, torch.Tensor]]] = {
+    "grasp": _grasp_sim, "place": _place_sim, "push": _push_sim,
+    "open": _open_sim, "close": _close_sim, "turn": _turn_sim,
 }
+
+
+_VISION: dict[str, Callable[..., Result]] = {
+    "grasp": _grasp_vision, "place": _place_vision, "push": _push_vision,
+    "open": _open_vision, "close": _close_vision, "turn": _turn_vision,
+}
+
+
+def task_stage_params(table: Mapping[str, Any] | None, env_id: str) -> dict[str, Any]:
+    """A task's condition thresholds from `sequencer.stage_params` ({task prefix: {condition:
+    params}}): the entry whose prefix of the task's short name is longest, else none."""
+    table = dict(table or {})
+    short = env_id.removesuffix("-v1")
+    matches = sorted((k for k in table if short.startswith(k)), key=len)
+    return dict(table[matches[-1]]) if matches else {}
