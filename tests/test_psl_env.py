@@ -191,3 +191,25 @@ def test_task_condition_params_judge_a_place_in_its_compartment():
             assert bool(env._conditions_met()[0]) is expected, label
     finally:
         env.close()
+
+
+def test_batched_ik_path_reaches_the_target(make_env):
+    """The GPU sim's IK path (ManiSkill's batched Levenberg–Marquardt), run here on the CPU:
+    teleport reaches the grasp target, and an unreachable one is refused, not returned."""
+    from mani_skill.utils.structs.pose import Pose
+
+    from psl_ms.sequencing.sequencer import Sequencer
+
+    env = make_env("Lift-v1")
+    env.reset(seed=1)
+    task = env.unwrapped
+    seq = Sequencer(task, {"motion": {"mode": "teleport"}})
+    seq.kinematics.use_gpu_ik = True
+    seq.kinematics._setup_gpu()  # pytorch_kinematics chain, on the CPU here
+    idx = torch.tensor([0])
+    target, _ = seq.target("red cube", "grasp")
+    reached, reasons = seq.teleport(target, idx)
+    assert reached.all() and reasons == [""]
+    assert torch.linalg.norm(task.agent.tcp_pose.p - target.p) < 0.006
+    far = Pose.create_from_pq(target.p + torch.tensor([2.0, 0.0, 0.0]), target.q)
+    assert not seq.solve_ik(far, idx)[1].any()

@@ -312,6 +312,8 @@ class Sequencer:
         """Arm joint targets (n, 7) for the envs' TCP targets and whether each is valid (inside
         the joint limits, pose reached). SAPIEN's Pinocchio returns out-of-limit solutions about
         a third of the time: those are retried from the rest pose, then rejected."""
+        if self.kinematics.use_gpu_ik:
+            return self._solve_ik_batched(target, env_idx)
         task = self.task
         base = task.agent.robot.pose
         qpos = task.agent.robot.get_qpos()[:, : self.arm_joints]
@@ -321,7 +323,7 @@ class Sequencer:
             goal = _relative(base, target, i)
             for seed in (qpos[i : i + 1], self.rest_qpos.to(task.device)):
                 q = self._ik_one(goal, seed)
-                if q is not None and self._in_limits(q):
+                if q is not None and bool(self._in_limits(q)):
                     out[row], ok[row] = q, True
                     break
         return out, ok
@@ -329,18 +331,44 @@ class Sequencer:
     def _ik_one(self, goal: Pose, seed: torch.Tensor) -> torch.Tensor | None:
         full = torch.zeros((1, self.task.agent.robot.max_dof), device=self.task.device)
         full[:, : self.arm_joints] = seed
-        if self.kinematics.use_gpu_ik:
-            q = full
-            for _ in range(20):  # one LM step per call on the GPU path
-                arm = self.kinematics.compute_ik(goal, q)
-                q = q.clone()
-                q[:, : self.arm_joints] = arm
-            return q[0, : self.arm_joints]
         q = self.kinematics.compute_ik(goal, full)
         return None if q is None else q[0, : self.arm_joints].to(self.task.device)
 
-    def _in_limits(self, q: torch.Tensor) -> bool:
-        return bool(((q >= self.limits[:, 0] - 1e-4) & (q <= self.limits[:, 1] + 1e-4)).all())
+    def _in_limits(self, q: torch.Tensor) -> torch.Tensor:
+        """Inside the joint limits, per row of q (..., 7)."""
+        return ((q >= self.limits[:, 0] - 1e-4) & (q <= self.limits[:, 1] + 1e-4)).all(-1)
+
+    IK_STEPS = 30
+    """Levenberg–Marquardt steps of the batched IK (ManiSkill's GPU path takes one per call)."""
+    IK_TOLERANCE = (0.005, 0.05)
+    """m and rad: a batched IK solution counts as reaching its target within these."""
+
+    def _solve_ik_batched(self, target: Pose, env_idx: torch.Tensor
+                          ) -> tuple[torch.Tensor, torch.Tensor]:
+        """`solve_ik` for ManiSkill's GPU kinematics: every env at once, from the current joints
+        then from the rest pose; a solution must reach its target (forward kinematics) within
+        `IK_TOLERANCE` and stay inside the limits."""
+        task, kin, arm = self.task, self.kinematics, self.arm_joints
+        robot = task.agent.robot
+        goal = (Pose.create(robot.pose.raw_pose[env_idx]).inv()
+                * Pose.create(target.raw_pose[env_idx]))
+        current = robot.get_qpos()[env_idx].clone()
+        out, ok = current[:, :arm].clone(), torch.zeros(len(env_idx), dtype=torch.bool,
+                                                       device=current.device)
+        for seed in (current[:, :arm], self.rest_qpos.to(current).expand(len(env_idx), -1)):
+            q = current.clone()
+            q[:, :arm] = seed
+            for _ in range(self.IK_STEPS):
+                q[:, :arm] = kin.compute_ik(goal, q)
+            reached = kin.pk_chain.forward_kinematics(
+                q[:, kin.active_ancestor_joint_idxs]).get_matrix()
+            pos_err = (reached[:, :3, 3] - goal.p).norm(dim=-1)
+            rot = reached[:, :3, :3].transpose(1, 2) @ goal.to_transformation_matrix()[:, :3, :3]
+            cos = ((rot.diagonal(dim1=1, dim2=2).sum(-1) - 1) / 2).clamp(-1, 1)
+            good = (pos_err < self.IK_TOLERANCE[0]) & (torch.acos(cos) < self.IK_TOLERANCE[1])
+            good &= self._in_limits(q[:, :arm]) & ~ok
+            out[good], ok = q[good, :arm], ok | good
+        return out.to(task.device), ok.to(task.device)
 
     def teleport(self, target: Pose, env_idx: torch.Tensor,
                  held: str | None = None) -> tuple[torch.Tensor, list[str]]:
