@@ -12,7 +12,7 @@ from mani_skill.utils.structs import Actor
 from mani_skill.utils.structs.pose import Pose
 
 from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
-from .common import from_robosuite, staged_reach
+from .common import from_robosuite, staged_progress
 
 GOLD = (0.85, 0.65, 0.15, 1.0)
 SILVER = (0.72, 0.72, 0.76, 1.0)
@@ -201,14 +201,10 @@ class NutAssemblyBase(PSLTaskEnv):
             hover_d.append(torch.where(active, torch.linalg.norm(
                 nut.pose.p[:, :2] - self.peg_position(geo.key)[:, :2], dim=-1), inf))
             grasped.append(active & info[f"{geo.key}_grasped"])
-        any_active = torch.isfinite(torch.stack(reach_d)).any(dim=0)
-        r_reach = staged_reach(torch.stack(reach_d).min(dim=0).values)
-        r_grasp = torch.stack(grasped).any(dim=0).float() * 0.35
-        r_lift = torch.where(r_grasp > 0, 0.35 + (1 - torch.tanh(
-            15 * torch.stack(lift_d).min(dim=0).values)) * 0.15, torch.zeros_like(r_grasp))
-        r_hover = r_lift + (1 - torch.tanh(10 * torch.stack(hover_d).min(dim=0).values)) * 0.2
-        staged = torch.stack([r_reach, r_grasp, r_lift, r_hover]).max(dim=0).values
-        staged = torch.where(any_active, staged, torch.zeros_like(staged))
+        nearest_peg = torch.stack(hover_d).min(dim=0).values
+        staged = staged_progress(
+            torch.stack(reach_d), torch.stack(grasped), torch.stack(lift_d),
+            lambda r_lift: r_lift + (1 - torch.tanh(10 * nearest_peg)) * 0.2)
         return info["num_on_peg"].float() + staged
 
     def compute_normalized_dense_reward(self, obs, action, info):

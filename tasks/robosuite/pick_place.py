@@ -12,7 +12,7 @@ from mani_skill.utils.structs import Actor
 from mani_skill.utils.structs.pose import Pose
 
 from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
-from .common import staged_reach
+from .common import staged_progress
 
 ROBOSUITE_BINS_BASE = (-0.5, -0.1)
 """The Panda's base in robosuite's bins arena (`base_xpos_offset["bins"]`), not the table's."""
@@ -283,18 +283,17 @@ class PickPlaceBase(PSLTaskEnv):
             offset = (p[:, :2] - target).abs()
             above.append(active & (offset[:, 0] < self.bin_size[0] / 4)
                          & (offset[:, 1] < self.bin_size[1] / 4))
-        any_active = torch.isfinite(torch.stack(reach_d)).any(dim=0)
-        r_reach = staged_reach(torch.stack(reach_d).min(dim=0).values)
-        r_grasp = torch.stack(grasped).any(dim=0).float() * 0.35
-        r_lift = torch.where(r_grasp > 0, 0.35 + (1 - torch.tanh(
-            15 * torch.stack(lift_d).min(dim=0).values)) * 0.15, torch.zeros_like(r_grasp))
-        # Items above their quadrant get the full lift bonus (robosuite encourages the drop).
-        closeness = (1 - torch.tanh(10 * torch.stack(hover_d))) * 0.2
-        base = torch.where(torch.stack(above), torch.full_like(closeness, 0.5), r_lift[None])
-        r_hover = torch.where(torch.isfinite(torch.stack(hover_d)), base + closeness,
-                              torch.zeros_like(closeness)).max(dim=0).values
-        staged = torch.stack([r_reach, r_grasp, r_lift, r_hover]).max(dim=0).values
-        staged = torch.where(any_active, staged, torch.zeros_like(staged))
+        hover_d, above = torch.stack(hover_d), torch.stack(above)
+
+        def hover(r_lift: torch.Tensor) -> torch.Tensor:
+            # Items above their quadrant get the full lift bonus (robosuite encourages the drop).
+            closeness = (1 - torch.tanh(10 * hover_d)) * 0.2
+            base = torch.where(above, torch.full_like(closeness, 0.5), r_lift[None])
+            return torch.where(torch.isfinite(hover_d), base + closeness,
+                               torch.zeros_like(closeness)).max(dim=0).values
+
+        staged = staged_progress(torch.stack(reach_d), torch.stack(grasped), torch.stack(lift_d),
+                                 hover)
         return info["num_in_bin"].float() + staged
 
     def compute_normalized_dense_reward(self, obs, action, info):
