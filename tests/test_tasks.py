@@ -69,14 +69,20 @@ def test_nut_on_peg_is_success_and_beside_is_not(make_env, env_id):
     assert not task.evaluate()[f"{geo.key}_on_peg"].any()
 
 
-def test_lift_success_needs_height(make_env):
-    env = make_env("Lift-v1")
+def test_lift_success_needs_height_and_a_grasp(make_env):
+    from psl_ms.tasks.oracle import Oracle
+
+    env = make_env("Lift-v1", control_mode="pd_ee_pose")
     task = env.unwrapped
     env.reset(seed=0)
     assert not task.evaluate()["success"].any()
     raised = task.cube.pose.p.clone()
     raised[:, 2] = 0.1
-    task.cube.set_pose(Pose.create_from_pq(raised))
+    task.cube.set_pose(Pose.create_from_pq(raised))  # in the air, not held: a flick
+    info = task.evaluate()
+    assert info["lifted"].all() and not info["success"].any()
+    env.reset(seed=0)
+    Oracle.for_env(env).solve()  # grasp and lift
     assert task.evaluate()["success"].all()
 
 

@@ -24,7 +24,10 @@ class LiftEnv(PSLTaskEnv):
     - the cube's xy is uniform in ±3 cm around robosuite's table centre, its yaw in [0, 2π)
 
     **Success Conditions:**
-    - the cube's centre is more than 4 cm above the table top (robosuite's check)
+    - the cube's centre is more than 4 cm above the table top (robosuite's check) and the cube
+      is grasped. The grasp is ours: an episode ends at success, and with height alone a
+      learned policy flicked the cube 2 cm up with its fingers and "succeeded" in two steps
+      (robosuite runs a fixed horizon, where a flick earns one step of reward, a lift many).
     """
 
     half_size_range: ClassVar[tuple[float, float]] = (0.020, 0.022)
@@ -61,7 +64,7 @@ class LiftEnv(PSLTaskEnv):
     def evaluate(self):
         grasped = self.agent.is_grasping(self.cube)
         lifted = self.cube.pose.p[:, 2] > self.lift_threshold
-        return {"red_cube_grasped": grasped, "lifted": lifted, "success": lifted}
+        return {"red_cube_grasped": grasped, "lifted": lifted, "success": lifted & grasped}
 
     def compute_dense_reward(self, obs, action, info):
         """robosuite's: 2.25 on success, else reach (1 - tanh 10d) + 0.25 when grasped."""
