@@ -121,7 +121,9 @@ class PickPlaceBase(PSLTaskEnv):
 
     # From above the far corners: the left view looks down into the quadrants, the right one
     # into the source bin.
-    global_camera_eyes = {"global_left": (0.3, 0.62, 0.8), "global_right": (0.3, -0.55, 0.8)}
+    # Left above the target bin, so its walls do not hide the compartments' floors (xy error
+    # 3-7 mm, from 1-3 cm at 0.8 m); right over the source bin.
+    global_camera_eyes = {"global_left": (0.0, 0.5, 1.2), "global_right": (0.3, -0.4, 0.9)}
     global_camera_target = (-0.085, 0.045, 0.0)
     global_camera_fov = 1.1
 
