@@ -229,8 +229,11 @@ class PSLEnv:
             for s in torch.unique(self.stage).tolist():
                 if s >= len(self.plan):
                     continue
-                rows = (self.stage == s).nonzero().squeeze(1)
                 condition, stage = self._stage_of(s)
+                rows = (self.stage == s).nonzero().squeeze(1)
+                if len(rows) == self.num_envs:  # every env at this stage: no row selection
+                    met = self.conditions.met_batch(condition, now, self._truth_start, stage)
+                    return met.to(self.device)
                 met[rows] = self.conditions.met_batch(
                     condition, now.select(rows), self._truth_start.select(rows), stage
                 ).to(self.device)
