@@ -197,10 +197,10 @@ class Workspace:
         """(reward, terminal) to store for a step; success is the only termination of a PSL
         episode. With a dense reward, ending there without a value would make hovering near
         success worth more than reaching it; `train.success_value` says what it is worth:
-        `absorbing` (default): success's reward forever after, r / (1 - γ), as an absorbing
-        state; `bootstrap`: the critic's own estimate, as DrQ-v2 on DeepMind Control (which
-        never terminates); `terminal`: nothing more."""
-        mode = self.cfg.train.get("success_value", "absorbing")
+        `bootstrap` (default): the critic's own estimate, as DrQ-v2 on DeepMind Control (which
+        never terminates); `absorbing`: success's reward forever after, r / (1 - γ), as an
+        absorbing state; `terminal`: nothing more."""
+        mode = self.cfg.train.get("success_value", "bootstrap")
         if mode == "absorbing":
             forever = reward / (1 - float(self.cfg.agent.get("discount", 0.99)))
             return torch.where(terminated.to(reward.device), forever, reward), terminated

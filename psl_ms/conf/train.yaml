@@ -31,10 +31,11 @@ train:
   video: false           # eval videos through ManiSkill's RecordEpisode
   log_every: 1000        # env steps between TensorBoard/CSV rows of losses
   torch_threads: 0       # 0: leave torch's default
-  # What the step that succeeds (and ends the episode) is worth: absorbing (its reward forever,
-  # r / (1 - discount)) | bootstrap (the critic's estimate) | terminal (nothing more). With a
-  # dense reward, `terminal` makes hovering near success worth more than reaching it.
-  success_value: absorbing
+  # What the step that succeeds (and ends the episode) is worth: bootstrap (the critic's
+  # estimate, as DrQ-v2 on DeepMind Control) | absorbing (its reward forever, r / (1 - discount))
+  # | terminal (nothing more). With a dense reward, `terminal` makes hovering near success worth
+  # more than reaching it; on Lift, `absorbing` saturated the actor (BENCHMARKS.md).
+  success_value: bootstrap
 
 # Fast training, as the official code's default: simulator estimates and teleports between
 # stages. The paper's full Seq module: sequencer.estimates=vision sequencer.motion.mode=plan
