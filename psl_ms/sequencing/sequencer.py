@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -186,46 +186,60 @@ class Sequencer:
         Grasps close over the estimate, or over its handle where the task grasps by handles;
         a place brings the held object's centre, not the TCP, over the region: an object held
         off-centre (a nut by its handle) lands on its target."""
+        targets, est = self.targets(label, condition, held, (turn,))
+        return targets[0], est
+
+    def targets(self, label: str, condition: str, held: str | None = None,
+                turns: Sequence[int] = (0,)) -> tuple[list[Pose], Estimate]:
+        """`target` for each of several extra `place_turn` steps of a held object, from one
+        estimate of the region and of the held object."""
         task_name = self.task.spec_id().removesuffix("-v1")
         if condition == "place":
             est = self.estimate(label)
-            p = est.position.clone()
             closing = self._current_closing_yaw()  # keep the held object's orientation
-            if held is not None:
-                shift, swing = self._carry(held, p, task_name, turn)
+            carries = (self._carry(held, est.position, task_name, turns) if held is not None
+                       else [(0.0, 0.0)] * len(turns))
+            poses = []
+            for shift, swing in carries:
+                p = est.position.clone()
                 p[:, :2] += shift
-                closing = closing + swing
-        else:
-            est = self.estimate(label, self.motion.part(task_name))
-            p = est.grasp.clone()
-            closing = self._nearest_closing(est.yaw + math.pi / 2)
+                p[:, 2] += self.offset(condition)
+                poses.append(Pose.create_from_pq(p, top_down_quaternion(closing + swing)))
+            return poses, est
+        est = self.estimate(label, self.motion.part(task_name))
+        p = est.grasp.clone()
         p[:, 2] += self.offset(condition)
-        return Pose.create_from_pq(p, top_down_quaternion(closing)), est
+        closing = self._nearest_closing(est.yaw + math.pi / 2)
+        return [Pose.create_from_pq(p, top_down_quaternion(closing))] * len(turns), est
 
     def _carry(self, held: str, region: torch.Tensor, task_name: str,
-               extra: int = 0) -> tuple[torch.Tensor, torch.Tensor]:
-        """TCP shift (B, 2) from the region that puts a held object's centre over it, and the
-        turn (B,) about the vertical that goes with it: the object swings (in `place_turn`
-        steps, plus `extra` steps) so the TCP sits on the robot's side of the region, within
-        reach. Envs whose hand holds nothing get neither."""
+               extras: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """For each of `extras`: the TCP shift (B, 2) from the region that puts a held object's
+        centre over it, and the turn (B,) about the vertical that goes with it: the object
+        swings (in `place_turn` steps, plus that many extra steps) so the TCP sits on the
+        robot's side of the region, within reach. Envs whose hand holds nothing get neither."""
         task = self.task
         grasped = task.agent.is_grasping(task.vocabulary[held][0])
         lever = (task.agent.tcp_pose.p - self.estimate(held, self.motion.part(task_name)).position
                  )[:, :2]
-        turn = torch.zeros(len(lever), device=lever.device)
+        small = lever.norm(dim=-1) < self.motion.place_turn_min_lever
         step = self.motion.place_turn
+        base = torch.zeros(len(lever), device=lever.device)
         if step > 0:
             home = task.agent.robot.pose.p[:, :2].to(lever) - region[:, :2]
             want = torch.atan2(home[:, 1], home[:, 0]) - torch.atan2(lever[:, 1], lever[:, 0])
             want = torch.remainder(want + math.pi, 2 * math.pi) - math.pi
-            turn = step * (torch.round(want / step) + extra)
-        c, s = torch.cos(turn), torch.sin(turn)
-        swung = torch.stack([c * lever[:, 0] - s * lever[:, 1], s * lever[:, 0] + c * lever[:, 1]],
-                            -1)
-        small = lever.norm(dim=-1) < self.motion.place_turn_min_lever
-        turn = torch.where(grasped & ~small, turn, 0.0)
-        swung = torch.where(small[:, None], lever, swung)
-        return torch.where(grasped[:, None], swung, 0.0), turn
+            base = torch.round(want / step)
+        out = []
+        for extra in extras:
+            turn = step * (base + extra) if step > 0 else base
+            c, s = torch.cos(turn), torch.sin(turn)
+            swung = torch.stack([c * lever[:, 0] - s * lever[:, 1],
+                                 s * lever[:, 0] + c * lever[:, 1]], -1)
+            turn = torch.where(grasped & ~small, turn, 0.0)
+            swung = torch.where(small[:, None], lever, swung)
+            out.append((torch.where(grasped[:, None], swung, 0.0), turn))
+        return out
 
     def _current_closing_yaw(self) -> torch.Tensor:
         rot = self.task.agent.tcp_pose.to_transformation_matrix()[:, :3, 1]
@@ -250,8 +264,8 @@ class Sequencer:
         reached = torch.zeros(len(env_idx), dtype=torch.bool, device=self.task.device)
         out = MoveOutcome(reached, 0.0, self.mode, reason=[""] * len(env_idx))
         todo = torch.arange(len(env_idx), device=self.task.device)
-        for k, turn in enumerate(turns):
-            target, _ = self.target(label, condition, held, turn)
+        targets, _ = self.targets(label, condition, held, turns)  # one estimate for all tries
+        for k, (turn, target) in enumerate(zip(turns, targets, strict=True)):
             if self.mode == "plan":
                 step = self.plan_and_execute(label, condition, target, env_idx[todo], held, start)
             else:
