@@ -41,7 +41,7 @@ class PSLEnv:
     def __init__(self, env: str, plan: Sequence[tuple[str, str]] | None = None,
                  num_envs: int = 1, obs: str = "wrist", method: str = "psl",
                  stage_horizon: int = 25, termination: str = "conditions",
-                 conditions: str = "sim", image_size: int = 84, global_size: int = 128,
+                 conditions: str = "sim", image_size: int = 84, global_size: int | None = None,
                  sequencer: Mapping[str, Any] | None = None,
                  condition_cfg: Mapping[str, Any] | None = None,
                  reward_mode: str = "normalized_dense", sim_backend: str = "auto",
@@ -67,7 +67,8 @@ class PSLEnv:
         if render_backend is None:
             render_backend = "gpu" if torch.cuda.is_available() else "cpu"
         cams = {"hand_camera": dict(width=image_size, height=image_size)}
-        cams |= {c: dict(width=global_size, height=global_size) for c in GLOBAL_CAMERAS}
+        if global_size is not None:  # None: the task's own (its global_camera_size)
+            cams |= {c: dict(width=global_size, height=global_size) for c in GLOBAL_CAMERAS}
         self.task_env = gym.make(
             self.env_id, num_envs=num_envs, obs_mode="state" if obs == "state" else "none",
             reward_mode=reward_mode, sim_backend=sim_backend,
@@ -199,7 +200,7 @@ class PSLEnv:
             for i in idx.tolist():
                 self._stage_start[i] = self._snapshot(i)
         else:  # simulator truth of every env in one read; the sequenced envs' rows restart
-            now = TruthSnapshot.capture(self.task, self._labels, env_idx=None)
+            now = TruthSnapshot.capture(self.task, self._labels, env_idx=None, contacts=False)
             if self._truth_start is None:
                 self._truth_start = now
             else:

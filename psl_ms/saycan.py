@@ -32,9 +32,9 @@ class SayCan:
     grip_steps: int = 8
     lift: float = 0.1
 
-    def __init__(self, env: str, sequencer: Mapping[str, Any], global_size: int = 128):
-        cams = {c: dict(width=global_size, height=global_size)
-                for c in ("global_left", "global_right")}
+    def __init__(self, env: str, sequencer: Mapping[str, Any], global_size: int | None = None):
+        cams = {} if global_size is None else {
+            c: dict(width=global_size, height=global_size) for c in ("global_left", "global_right")}
         self.env = gym.make(resolve(env), obs_mode="none", control_mode="pd_ee_delta_pose",
                             sim_backend="physx_cpu", render_backend="cpu",
                             sensor_configs=cams, max_episode_steps=None)

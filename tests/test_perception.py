@@ -286,7 +286,9 @@ def test_only_labels_fast_path_matches_full_cloud():
     full = Perceiver().observe(obs, VOCAB, ROBOT_IDS)
     fast = Perceiver().observe(obs, VOCAB, ROBOT_IDS, scene_cloud=False)
     assert len(fast.cloud) < len(full.cloud) / 3
-    assert torch.allclose(full.estimate("cube").position, fast.estimate("cube").position)
+    # The outlier test sees only the labelled points there: the same estimate within millimetres.
+    assert torch.allclose(full.estimate("cube").position, fast.estimate("cube").position,
+                          atol=3e-3)
     with pytest.raises(RuntimeError):
         fast.scene_cloud  # noqa: B018
 
@@ -490,3 +492,28 @@ def test_maniskill_cameras_backproject_and_estimate(make_env):
                        obs["sensor_data"]["global_left"]["depth"])
     again = perceiver.observe(captured, vocab, task.robot_segmentation_ids())
     assert torch.allclose(again.estimate("red cube").position, est.position)
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("seed", [0, 3])
+def test_door_lever_estimate_keeps_its_sparsely_seen_end(make_env, seed):
+    """A lever is long and thin, and each camera sees a different end: an outlier test on the
+    lever's points alone cut one end off (4 cm off at these seeds); the scene-level test keeps
+    it. Reference: the box of the exactly rendered visible surface (true segmentation)."""
+    env = make_env("Door-v1", render_backend="cpu")
+    env.reset(seed=seed)
+    task = env.unwrapped
+    cams = ["global_left", "global_right"]
+    frames = capture_cameras(env, cams, ("depth", "segmentation", "position"))
+    ids = torch.as_tensor(task.segmentation_ids("door handle"))
+    visible = []
+    for cam in cams:
+        data, param = frames["sensor_data"][cam], frames["sensor_param"][cam]
+        pos = data["position"][0].float().reshape(-1, 3) / 1000
+        world = pos @ param["cam2world_gl"][0, :3, :3].T + param["cam2world_gl"][0, :3, 3]
+        visible.append(world[torch.isin(data["segmentation"][0].reshape(-1).long(), ids)])
+    visible = torch.cat(visible)
+    reference = (torch.quantile(visible, 0.02, 0) + torch.quantile(visible, 0.98, 0)) / 2
+    vocab = {label: task.segmentation_ids(label) for label in task.vocabulary}
+    scene = Perceiver().observe(frames, vocab, task.robot_segmentation_ids())
+    assert torch.linalg.norm(scene.estimate("door handle").position - reference) < 0.01

@@ -176,7 +176,7 @@ def test_wrist_observation_is_an_84px_uint8_frame():
 def test_task_condition_params_judge_a_place_in_its_compartment():
     from mani_skill.utils.structs.pose import Pose
 
-    params = {"PickPlace": {"place": {"xy_box": [0.1, 0.125], "dz_min": 0.0, "dz_max": 0.1}}}
+    params = {"PickPlace": {"place": {"xy_box": [0.1, 0.125], "dz_min": -0.0175, "dz_max": 0.0825}}}
     env = PSLEnv("PickPlaceCan", sequencer={"motion": {"mode": "teleport"},
                                             "stage_params": params}, **{
         k: v for k, v in FAST.items() if k != "sequencer"})

@@ -18,7 +18,8 @@ stage_horizon: 25        # policy steps per stage before a timeout
 termination: conditions  # conditions | timeout (the paper's ablation)
 conditions: sim          # sim (simulator truth, fast) | vision (from the global cameras)
 image_size: 84
-global_size: 128         # global RGB-D cameras (perception); the policy's global view is resized
+global_size: null        # global RGB-D cameras' pixels (perception); null: the task's own
+                         # (128; Door 256). The policy's global view is resized to image_size
 reward_mode: normalized_dense
 e2e_horizon: null        # E2E episode length; null: the task's max_episode_steps
 

@@ -114,13 +114,15 @@ class TruthSnapshot:
     @classmethod
     def capture(cls, env: Any, labels: Sequence[str] | None = None, env_idx: int | None = 0,
                 objects: Mapping[str, Sequence[Any]] | None = None,
-                lazy: bool = False) -> TruthSnapshot:
+                lazy: bool = False, contacts: bool = True) -> TruthSnapshot:
         """Read labels' truth from a ManiSkill env whose `vocabulary` maps label → actors/links
         (or from `objects`); positions from the task's `object_pose(label)` where it has one.
         `env_idx=None`: every env, batched (tensors stay on the sim's device).
 
         `lazy`: contact queries and rotations, which cost more than the rest of a step's check,
-        are read only when a condition asks: only for a snapshot used before the sim steps on."""
+        are read only when a condition asks: only for a snapshot used before the sim steps on.
+        `contacts=False` leaves `grasped` empty: a stage-start snapshot, as no condition compares
+        a grasp with the stage's start."""
         u = getattr(env, "unwrapped", env)
         vocab = objects if objects is not None else u.vocabulary
         labels = list(vocab) if labels is None else list(labels)
@@ -147,7 +149,7 @@ class TruthSnapshot:
             held = torch.stack([u.agent.is_grasping(o) for o in vocab[label]]).any(0)
             return rows(held) if env_idx is None else bool(rows(held))
 
-        grasped = _Lazy(labels, grasp)
+        grasped = _Lazy(labels if contacts else [], grasp)
         if not lazy:
             rotations, grasped = dict(rotations), dict(grasped)
         return cls(positions, rotations, grasped, joints)

@@ -2,9 +2,10 @@
 
 The paper's Appendix C pipeline, from the global cameras only: back-project each camera's depth
 with its calibration, crop to the workspace, 5 mm voxel downsampling, statistical outlier removal
-(20 neighbours, std ratio 2.0), robot points removed by the robot's mask, target position from
-the target's points (the centre of their extent by default, their mean as in the paper by
-choice: see `PerceptionConfig.position_estimator`), yaw from the points' principal axis.
+over the scene (20 neighbours, std ratio 2.0; each label's points are read from its inliers),
+robot points removed by the robot's mask, target position from the target's points (the centre
+of their extent by default, their mean as in the paper by choice: see
+`PerceptionConfig.position_estimator`), yaw from the points' principal axis.
 Back-projection and voxelisation run batched in torch on the configured device; neighbour search
 uses a k-d tree on CPU and chunked `cdist` elsewhere.
 
@@ -38,6 +39,11 @@ class PerceptionConfig:
     voxel_size: float = 0.005
     outlier_neighbors: int = 20
     outlier_std_ratio: float = 2.0
+    outlier_scope: str = "scene"
+    """`scene`: one outlier test over every non-robot point, then labels are read from its
+    inliers (the paper's order); `label`: each label's points tested on their own, which also
+    drops a mask's stray bleed but trims a thin object's sparsely seen end (a lever handle's
+    estimate moved 4 cm: scripts/eval_perception.py)."""
     min_points: int = 5
     """A target with fewer points than this after cleaning gets no estimate (confidence 0)."""
     full_confidence_points: int = 50
@@ -55,6 +61,8 @@ class PerceptionConfig:
         if self.position_estimator not in ("mean", "bbox"):
             raise ValueError(f"position_estimator must be mean or bbox, "
                              f"not {self.position_estimator!r}")
+        if self.outlier_scope not in ("scene", "label"):
+            raise ValueError(f"outlier_scope must be scene or label, not {self.outlier_scope!r}")
 
     @classmethod
     def from_cfg(cls, cfg: Any = None) -> PerceptionConfig:
@@ -304,10 +312,9 @@ class Scene:
 
     @property
     def inlier(self) -> torch.Tensor:
-        """Scene-level outlier test over the non-robot points (robot points marked True)."""
+        """Scene-level outlier test over the non-robot points (robot points marked True); over
+        the labelled points alone when the scene was observed with `scene_cloud=False`."""
         if self._inlier is None:
-            if not self.complete:
-                raise RuntimeError("observed with scene_cloud=False: only label points kept")
             inlier = torch.ones(len(self.cloud), dtype=torch.bool, device=self.cloud.device)
             not_robot = (self.bits & ROBOT_BIT) == 0
             inlier[not_robot] = statistical_outlier_mask(
@@ -344,18 +351,21 @@ class Scene:
         return (self.bits & self._bit(label)) != 0
 
     def points(self, label: str) -> torch.Tensor:
-        """The label's points, voxelised and outlier-filtered on their own (cached)."""
+        """The label's voxelised points that pass the outlier test of `outlier_scope` (cached)."""
         if label not in self._label_points:
-            pts = self.cloud[self.mask(label)]
-            keep = statistical_outlier_mask(pts, self.cfg.outlier_neighbors,
-                                            self.cfg.outlier_std_ratio)
-            self._label_points[label] = pts[keep]
+            if self.cfg.outlier_scope == "scene":
+                pts = self.cloud[self.mask(label) & self.inlier]
+            else:
+                pts = self.cloud[self.mask(label)]
+                pts = pts[statistical_outlier_mask(pts, self.cfg.outlier_neighbors,
+                                                   self.cfg.outlier_std_ratio)]
+            self._label_points[label] = pts
         return self._label_points[label]
 
     @property
     def scene_cloud(self) -> torch.Tensor:
         """Every cleaned point that is not the robot's: what the arm must not hit."""
-        return self.cloud[self.inlier & ((self.bits & ROBOT_BIT) == 0)]
+        return self.cloud_without()
 
     @property
     def robot_cloud(self) -> torch.Tensor:
@@ -363,6 +373,8 @@ class Scene:
 
     def cloud_without(self, *labels: str) -> torch.Tensor:
         """The scene cloud minus some labels' points (e.g. the grasped object)."""
+        if not self.complete:
+            raise RuntimeError("observed with scene_cloud=False: only label points kept")
         drop = ROBOT_BIT
         for label in labels:
             drop |= self._bit(label)

@@ -111,6 +111,9 @@ class PickPlaceBase(PSLTaskEnv):
     source_bin_xy: ClassVar[tuple[float, float]] = bins_from_robosuite(0.1, -0.25)
     target_bin_xy: ClassVar[tuple[float, float]] = bins_from_robosuite(0.1, 0.28)
     floor_half: ClassVar[tuple[float, float, float]] = (0.2, 0.25, 0.02)
+    compartment_plate: ClassVar[float] = 0.005
+    """Thickness of the target floor's top layer that is each compartment's own actor (its
+    label's geometry, what a camera sees of it); the bin's body holds the floor beneath."""
     wall_half_thickness: ClassVar[float] = 0.01
     wall_half_height: ClassVar[float] = 0.05
     bin_size: ClassVar[tuple[float, float]] = (0.39, 0.49)  # robosuite's `bin_size` (x, y)
@@ -170,8 +173,10 @@ class PickPlaceBase(PSLTaskEnv):
                  ((fx, 0, z), (t, fy, h)), ((-fx, 0, z), (t, fy, h))]
         if with_floor:
             boxes.append(((0, 0, self.bin_z), self.floor_half))
-        else:  # the target bin's dividers; its floor is the four compartments
-            boxes += [((0, 0, z), (fx, t, h)), ((0, 0, z), (t, fy, h))]
+        else:  # the target bin's dividers and its floor below the four compartments' plates
+            below = (self.floor_top - self.compartment_plate) / 2
+            boxes += [((0, 0, z), (fx, t, h)), ((0, 0, z), (t, fy, h)),
+                      ((0, 0, below), (fx, fy, below))]
         for centre, half in boxes:
             builder.add_box_collision(sapien.Pose(list(centre)), half)
             builder.add_box_visual(sapien.Pose(list(centre)), half, visual)
@@ -179,15 +184,16 @@ class PickPlaceBase(PSLTaskEnv):
         return builder.build_kinematic(name=name)
 
     def _build_compartment_floor(self, compartment: int) -> Actor:
-        """One quadrant of the target bin's floor, its own actor so segmentation tells the
-        compartments apart."""
-        half = (self.floor_half[0] / 2, self.floor_half[1] / 2, self.floor_half[2])
+        """The top layer of one quadrant of the target bin's floor, its own actor so
+        segmentation tells the compartments apart."""
+        half = (self.floor_half[0] / 2, self.floor_half[1] / 2, self.compartment_plate / 2)
         sx, sy = self._quadrant_signs(compartment)
         builder = self.scene.create_actor_builder()
         builder.add_box_collision(half_size=half)
         builder.add_box_visual(half_size=half, material=render_material(DARK_WOOD))
         x, y = self.target_bin_xy
-        builder.initial_pose = sapien.Pose([x + sx * half[0], y + sy * half[1], self.bin_z])
+        z = self.floor_top - half[2]
+        builder.initial_pose = sapien.Pose([x + sx * half[0], y + sy * half[1], z])
         return builder.build_kinematic(name=COMPARTMENT_LABELS[compartment].replace(" ", "_"))
 
     def _build_item(self, item: Item, material) -> Actor:

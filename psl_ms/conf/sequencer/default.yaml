@@ -47,6 +47,8 @@ perception:
   voxel_size: 0.005
   outlier_neighbors: 20
   outlier_std_ratio: 2.0
+  outlier_scope: scene         # scene (one test over the cloud; labels read from its inliers) |
+                               # label (each label's points alone: trims thin objects' ends)
   min_points: 5                # fewer target points → no estimate (confidence 0, counted)
   full_confidence_points: 50
   position_estimator: bbox     # bbox (centre of the points' 2–98 % box) | mean (the paper's;
@@ -73,6 +75,8 @@ conditions:
 # params}}, the longest matching prefix of the short name wins.
 stage_params:
   PickPlace:
-    place: {xy_box: [0.1, 0.125], dz_min: 0.0, dz_max: 0.1}   # inside the compartment
+    # inside the compartment: robosuite's centre between the floor's mid-plane and 10 cm
+    # above it, measured from the compartment's floor plate (its top 5 mm, z 0.0375)
+    place: {xy_box: [0.1, 0.125], dz_min: -0.0175, dz_max: 0.0825}
   Door:
     grasp: {min_rise: null}    # the latch handle turns when held; it never rises
