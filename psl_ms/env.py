@@ -140,8 +140,8 @@ class PSLEnv:
         # acting (e.g. lifting what it grasped) until the task succeeds or the stage times out.
         last = self.stage == len(self.plan) - 1
         advance = ((met & ~last) | timeout) & ~success
-        self.stage[advance] += 1
-        self.stage_steps[advance] = 0
+        self.stage += advance  # arithmetic, not masked writes: a step's bookkeeping stays cheap
+        self.stage_steps *= ~advance
         finished = self.stage >= len(self.plan)
         truncated = finished & ~success
         moving = advance & ~finished
@@ -165,7 +165,10 @@ class PSLEnv:
         """The policy's observation of every env: (B, *frame_shape). `task_obs` is the task's
         own state observation of this instant, when the caller has it."""
         if self.obs_mode == "state":
-            return (self.task.get_obs() if task_obs is None else task_obs).to(self.device)
+            if task_obs is None:  # after sequencing; evaluate() only if the obs needs its info
+                task_obs = self.task.get_obs(None if getattr(self.task, "obs_reads_info", True)
+                                             else {})
+            return task_obs.to(self.device)
         names = {"wrist": ["hand_camera"], "global": ["global_left"],
                  "both": ["hand_camera", "global_left"]}[self.obs_mode]
         views = capture_cameras(self.task, names, textures=("rgb",))["sensor_data"]
@@ -227,14 +230,15 @@ class PSLEnv:
         if not self.vision_conditions:
             # Batched over envs, grouped by stage: on the GPU sim, no per-env host round trip.
             now = TruthSnapshot.capture(self.task, self._labels, env_idx=None, lazy=True)
-            for s in torch.unique(self.stage).tolist():
+            stages = torch.unique(self.stage).tolist()
+            for s in stages:
                 if s >= len(self.plan):
                     continue
                 condition, stage = self._stage_of(s)
-                rows = (self.stage == s).nonzero().squeeze(1)
-                if len(rows) == self.num_envs:  # every env at this stage: no row selection
+                if len(stages) == 1:  # every env at this stage: no row selection
                     met = self.conditions.met_batch(condition, now, self._truth_start, stage)
                     return met.to(self.device)
+                rows = (self.stage == s).nonzero().squeeze(1)
                 met[rows] = self.conditions.met_batch(
                     condition, now.select(rows), self._truth_start.select(rows), stage
                 ).to(self.device)

@@ -6,6 +6,12 @@ All run random actions with state observations on the CPU sim in the same proces
 interleaved chunks (rates over all rounds); the PSL side teleports between stages and checks the
 stage condition from simulator truth every step (or, `timeout_only`, never). Ends with one JSON
 line; the goal is an overhead of at most 10 %.
+
+Two measures. `overhead`: 1 − PSL steps/s ÷ raw steps/s. It also counts what the stages change
+in the sim: PSL's arm starts every episode at the cube, where finger contacts make ManiSkill's
+own step slower than the raw task's arm in free space. `own_overhead`: the share of the PSL
+loop's time spent outside the task env's `step`/`reset` (the wrapper's bookkeeping, conditions,
+sequencing and its IK), timed inside the same run: the wrapper's cost alone.
 """
 
 from __future__ import annotations
@@ -22,12 +28,37 @@ from psl_ms.env import PSLEnv
 from psl_ms.tasks import resolve
 
 
+class Timed:
+    """Accumulates the seconds spent in an env's step and reset."""
+
+    def __init__(self, env):
+        self.env, self.seconds = env, 0.0
+        self.__step, self.__reset = env.step, env.reset
+        env.step, env.reset = self.step, self.reset
+
+    def step(self, *args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return self.__step(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - t
+
+    def reset(self, *args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return self.__reset(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - t
+
+
 class Runner:
     """One env stepped with random actions in chunks; resets where an episode ends (the raw
     task every 25 steps, a PSL stage's horizon)."""
 
     def __init__(self, env, psl: bool):
         self.env, self.psl, self.i = env, psl, 0
+        self.seconds = 0.0  # total time in chunks
+        self.inner = Timed(env.task_env) if psl else None
         env.reset(seed=0)
 
     def chunk(self, steps: int) -> float:
@@ -45,7 +76,9 @@ class Runner:
                 done = self.i % 25 == 0
             if done:
                 self.env.reset(seed=self.i)
-        return steps / (time.perf_counter() - start)
+        elapsed = time.perf_counter() - start
+        self.seconds += elapsed
+        return steps / elapsed
 
 
 def main() -> None:
@@ -68,6 +101,9 @@ def main() -> None:
     }
     for r in runners.values():
         r.chunk(25)  # warm-up
+        r.seconds = 0.0
+        if r.inner is not None:
+            r.inner.seconds = 0.0
     rates = {k: [] for k in runners}
     for _ in range(args.rounds):  # interleaved: a busy machine slows all three alike
         for k, r in runners.items():
@@ -82,6 +118,9 @@ def main() -> None:
         "psl_timeout_only_sps": round(total["timeout_only"], 1),
         "overhead": round(1 - total["psl"] / total["raw"], 3),
         "overhead_timeout_only": round(1 - total["timeout_only"] / total["raw"], 3),
+        "own_overhead": round(1 - runners["psl"].inner.seconds / runners["psl"].seconds, 3),
+        "own_overhead_timeout_only": round(
+            1 - runners["timeout_only"].inner.seconds / runners["timeout_only"].seconds, 3),
         "round_sps": {k: [round(min(v), 1), round(max(v), 1)] for k, v in rates.items()},
     }))
 

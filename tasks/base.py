@@ -47,6 +47,9 @@ class PSLTaskEnv(BaseEnv):
     global_camera_size: ClassVar[int] = 128
     global_camera_fov: ClassVar[float] = 1.0
     robot_base: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
+    obs_reads_info: ClassVar[bool] = False
+    """Whether `_get_obs_extra` reads `info` (evaluate's results). None of ours do, so an
+    observation re-read between steps skips `evaluate` and its contact queries."""
     gripper_away_distance: ClassVar[float] = 0.07
     """A place counts only once the TCP is this far (m) from the released object (robosuite)."""
 

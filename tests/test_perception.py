@@ -169,6 +169,22 @@ def test_statistical_outliers_are_removed():
     assert statistical_outlier_mask(torch.rand(8, 3)).shape == (8,)  # fewer than 20 neighbours
 
 
+def test_outlier_scope_label_keeps_a_sparse_object_beside_a_dense_surface():
+    """A few points of an object half hidden in the fingers, above a dense floor: the scene's
+    statistics are the floor's and call them outliers; tested on their own they stay."""
+    xs = torch.arange(0.0, 0.3, 0.005)
+    floor = torch.stack(torch.meshgrid(xs, xs, indexing="ij"), -1).reshape(-1, 2)
+    floor = torch.cat([floor, torch.zeros(len(floor), 1)], 1)
+    can = torch.tensor([[0.15 + 0.012 * i, 0.15 + 0.012 * j, 0.1] for i in range(4)
+                        for j in range(3)])
+    points = {"can": can, "floor": floor}
+    by_label = Scene.from_points(points, {"outlier_scope": "label"})
+    by_scene = Scene.from_points(points, {"outlier_scope": "scene"})
+    assert len(by_label.points("can")) == len(can)
+    assert len(by_scene.points("can")) == 0
+    assert len(by_scene.points("floor")) > 0.95 * len(floor)
+
+
 @pytest.mark.parametrize("yaw", [0.0, 0.4, 1.2, -0.9, 2.5])
 def test_principal_axis_yaw(yaw):
     gen = torch.Generator().manual_seed(1)
@@ -286,9 +302,7 @@ def test_only_labels_fast_path_matches_full_cloud():
     full = Perceiver().observe(obs, VOCAB, ROBOT_IDS)
     fast = Perceiver().observe(obs, VOCAB, ROBOT_IDS, scene_cloud=False)
     assert len(fast.cloud) < len(full.cloud) / 3
-    # The outlier test sees only the labelled points there: the same estimate within millimetres.
-    assert torch.allclose(full.estimate("cube").position, fast.estimate("cube").position,
-                          atol=3e-3)
+    assert torch.allclose(full.estimate("cube").position, fast.estimate("cube").position)
     with pytest.raises(RuntimeError):
         fast.scene_cloud  # noqa: B018
 
@@ -497,9 +511,9 @@ def test_maniskill_cameras_backproject_and_estimate(make_env):
 @pytest.mark.render
 @pytest.mark.parametrize("seed", [0, 3])
 def test_door_lever_estimate_keeps_its_sparsely_seen_end(make_env, seed):
-    """A lever is long and thin, and each camera sees a different end: an outlier test on the
-    lever's points alone cut one end off (4 cm off at these seeds); the scene-level test keeps
-    it. Reference: the box of the exactly rendered visible surface (true segmentation)."""
+    """A lever is long and thin, and each camera sees a different end: at 128 px the outlier
+    test cut one end off (4 cm off at these seeds); the Door's 256 px cameras keep it.
+    Reference: the box of the exactly rendered visible surface (true segmentation)."""
     env = make_env("Door-v1", render_backend="cpu")
     env.reset(seed=seed)
     task = env.unwrapped

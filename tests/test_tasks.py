@@ -121,3 +121,13 @@ def test_cameras_see_every_label(make_env):
         assert torch.isin(seen, ids).any(), f"{label} is in neither global view"
     robot = torch.tensor(task.robot_segmentation_ids(), dtype=seen.dtype)
     assert torch.isin(seen, robot).any()
+
+
+@pytest.mark.parametrize("env_id", BUILT)
+def test_state_observation_does_not_read_info(make_env, env_id):
+    """`obs_reads_info = False` lets PSL re-read observations without `evaluate`: hold it true."""
+    env = make_env(env_id, render_backend="none")
+    env.reset(seed=0)
+    task = env.unwrapped
+    assert not task.obs_reads_info
+    assert torch.equal(task.get_obs(), task.get_obs({}))

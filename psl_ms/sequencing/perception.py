@@ -2,7 +2,7 @@
 
 The paper's Appendix C pipeline, from the global cameras only: back-project each camera's depth
 with its calibration, crop to the workspace, 5 mm voxel downsampling, statistical outlier removal
-over the scene (20 neighbours, std ratio 2.0; each label's points are read from its inliers),
+(20 neighbours, std ratio 2.0; per label, or over the scene: `PerceptionConfig.outlier_scope`),
 robot points removed by the robot's mask, target position from the target's points (the centre
 of their extent by default, their mean as in the paper by choice: see
 `PerceptionConfig.position_estimator`), yaw from the points' principal axis.
@@ -39,11 +39,12 @@ class PerceptionConfig:
     voxel_size: float = 0.005
     outlier_neighbors: int = 20
     outlier_std_ratio: float = 2.0
-    outlier_scope: str = "scene"
-    """`scene`: one outlier test over every non-robot point, then labels are read from its
-    inliers (the paper's order); `label`: each label's points tested on their own, which also
-    drops a mask's stray bleed but trims a thin object's sparsely seen end (a lever handle's
-    estimate moved 4 cm: scripts/eval_perception.py)."""
+    outlier_scope: str = "label"
+    """`label`: each label's points are tested on their own (also drops a mask's stray bleed);
+    `scene`: labels are read from one test over every non-robot point. Measured on the benchmark
+    scenes (scripts/eval_perception.py): `scene` was 1-5 mm more accurate at reset, but its
+    statistics are the dense surfaces': the few points of a can half hidden in the fingers fell
+    out as outliers and the vision grasp condition never held (agreement 75 %, from 99.6 %)."""
     min_points: int = 5
     """A target with fewer points than this after cleaning gets no estimate (confidence 0)."""
     full_confidence_points: int = 50

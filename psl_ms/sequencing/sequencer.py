@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.geometry.rotation_conversions import matrix_to_quaternion
 from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
@@ -55,13 +54,12 @@ class MoveOutcome:
 
 
 def top_down_quaternion(closing_yaw: torch.Tensor) -> torch.Tensor:
-    """wxyz TCP orientations pointing down, fingers closing along `closing_yaw` (B,)."""
-    c, s = torch.cos(closing_yaw), torch.sin(closing_yaw)
-    zero, one = torch.zeros_like(c), torch.ones_like(c)
-    closing = torch.stack([c, s, zero], -1)
-    approach = torch.stack([zero, zero, -one], -1)
-    ortho = torch.linalg.cross(closing, approach)
-    return matrix_to_quaternion(torch.stack([ortho, closing, approach], -1))
+    """wxyz TCP orientations pointing down (TCP z = world −z), fingers closing along
+    `closing_yaw` (B,) (TCP y): the rotation Rz(yaw + π/2)·Rx(π), in closed form (a reset
+    builds one; the general matrix-to-quaternion conversion cost more than the IK)."""
+    half = (closing_yaw + math.pi / 2) / 2
+    zero = torch.zeros_like(half)
+    return torch.stack([zero, torch.cos(half), torch.sin(half), zero], -1)
 
 
 def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
@@ -242,8 +240,10 @@ class Sequencer:
         return out
 
     def _current_closing_yaw(self) -> torch.Tensor:
-        rot = self.task.agent.tcp_pose.to_transformation_matrix()[:, :3, 1]
-        return torch.atan2(rot[:, 1], rot[:, 0])
+        """Yaw of the TCP's closing axis (its y), read from the quaternion's rotation matrix's
+        second column."""
+        w, x, y, z = self.task.agent.tcp_pose.q.unbind(-1)
+        return torch.atan2(1 - 2 * (x * x + z * z), 2 * (x * y - w * z))
 
     def _nearest_closing(self, yaw: torch.Tensor) -> torch.Tensor:
         """A parallel gripper is the same at yaw and yaw + π: pick the one nearer the current

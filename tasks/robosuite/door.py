@@ -74,9 +74,9 @@ class DoorEnv(PSLTaskEnv):
 
     global_camera_eyes = {"global_left": (0.45, 0.55, 0.75), "global_right": (0.5, -0.15, 0.9)}
     global_camera_target = (-0.2, -0.2, 0.2)
-    # The lever is thin and seen edge-on: at 128 px its points lie ~1 cm apart, sparser than the
-    # 5 mm voxels, and the outlier test trimmed its far ends (up to 4.7 cm of error); at 256 px
-    # they are as dense as the voxels (max 1.1 cm, scripts/eval_perception.py).
+    # The handle is long and thin and each camera sees a different end: at 128 px its points lie
+    # ~1 cm apart, sparser than the 5 mm voxels, and the outlier test trimmed the ends (up to
+    # 4.7 cm of error); at 256 px they are as dense as the voxels (max 1.1 cm over 50 seeds).
     global_camera_size = 256
 
     # ---------------------------------------------------------------- build

@@ -47,8 +47,8 @@ perception:
   voxel_size: 0.005
   outlier_neighbors: 20
   outlier_std_ratio: 2.0
-  outlier_scope: scene         # scene (one test over the cloud; labels read from its inliers) |
-                               # label (each label's points alone: trims thin objects' ends)
+  outlier_scope: label         # label (each label's points alone) | scene (labels read from one
+                               # test over the cloud: drops sparse objects beside dense surfaces)
   min_points: 5                # fewer target points → no estimate (confidence 0, counted)
   full_confidence_points: 50
   position_estimator: bbox     # bbox (centre of the points' 2–98 % box) | mean (the paper's;
