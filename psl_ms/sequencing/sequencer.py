@@ -422,8 +422,13 @@ class Sequencer:
 
 
 def _relative(base: Pose, target: Pose, i: int) -> Pose:
-    """Target i in the robot's root frame (what the IK solver expects)."""
-    return Pose.create(base.raw_pose[i : i + 1]).inv() * Pose.create(target.raw_pose[i : i + 1])
+    """Target i in the robot's root frame (what the CPU IK solver expects), in SAPIEN's own
+    pose algebra: for one env, ManiSkill's batched `Pose.inv` and `*` cost more than the IK."""
+    def one(raw: torch.Tensor) -> sapien.Pose:
+        raw = raw[i].tolist()
+        return sapien.Pose(raw[:3], raw[3:])
+
+    return Pose.create(one(base.raw_pose).inv() * one(target.raw_pose))
 
 
 def _sync(task: PSLTaskEnv) -> None:
