@@ -230,7 +230,8 @@ class PSLEnv:
         if not self.vision_conditions:
             # Batched over envs, grouped by stage: on the GPU sim, no per-env host round trip.
             now = TruthSnapshot.capture(self.task, self._labels, env_idx=None, lazy=True)
-            stages = torch.unique(self.stage).tolist()
+            stages = ([int(self.stage[0])] if self.num_envs == 1
+                      else torch.unique(self.stage).tolist())
             for s in stages:
                 if s >= len(self.plan):
                     continue
