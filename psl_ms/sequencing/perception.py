@@ -44,7 +44,7 @@ class PerceptionConfig:
     `scene`: labels are read from one test over every non-robot point. Measured on the benchmark
     scenes (scripts/eval_perception.py): `scene` was 1-5 mm more accurate at reset, but its
     statistics are the dense surfaces': the few points of a can half hidden in the fingers fell
-    out as outliers and the vision grasp condition never held (agreement 75 %, from 99.6 %)."""
+    out as outliers and the vision grasp condition never held (agreement 75 %, from 98 %)."""
     min_points: int = 5
     """A target with fewer points than this after cleaning gets no estimate (confidence 0)."""
     full_confidence_points: int = 50
