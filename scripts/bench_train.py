@@ -32,23 +32,18 @@ class Timed:
     """Accumulates the seconds spent in an env's step and reset."""
 
     def __init__(self, env):
-        self.env, self.seconds = env, 0.0
-        self.__step, self.__reset = env.step, env.reset
-        env.step, env.reset = self.step, self.reset
+        self.seconds = 0.0
+        env.step, env.reset = self._timed(env.step), self._timed(env.reset)
 
-    def step(self, *args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return self.__step(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - t
+    def _timed(self, call):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - start
 
-    def reset(self, *args, **kwargs):
-        t = time.perf_counter()
-        try:
-            return self.__reset(*args, **kwargs)
-        finally:
-            self.seconds += time.perf_counter() - t
+        return timed
 
 
 class Runner:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.structs.pose import Pose
+from mani_skill.utils.structs.pose import Pose, to_sapien_pose
 
 from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
 
@@ -424,11 +424,7 @@ class Sequencer:
 def _relative(base: Pose, target: Pose, i: int) -> Pose:
     """Target i in the robot's root frame (what the CPU IK solver expects), in SAPIEN's own
     pose algebra: for one env, ManiSkill's batched `Pose.inv` and `*` cost more than the IK."""
-    def one(raw: torch.Tensor) -> sapien.Pose:
-        raw = raw[i].tolist()
-        return sapien.Pose(raw[:3], raw[3:])
-
-    return Pose.create(one(base.raw_pose).inv() * one(target.raw_pose))
+    return Pose.create(to_sapien_pose(base.raw_pose[i]).inv() * to_sapien_pose(target.raw_pose[i]))
 
 
 def _sync(task: PSLTaskEnv) -> None:
