@@ -3,7 +3,9 @@
 The reference is the paper's GPT-4 plan for each task (Appendix F, all suites, built or not).
 Backends: `paper` (the recorded replies, a check of parser + filter), `local` (the embedded
 SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL / OPENAI_API_KEY).
-Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
+For `local` it also scores the pool of worked examples, each answered with itself left out of
+the pool: held-out descriptions, since the pool was written knowing the benchmark's sentence
+forms (--no-held-out skips it). Plans are fresh calls unless --cache. Ends with one JSON line.
 
     python scripts/eval_planner.py
     python scripts/eval_planner.py --backends local --set local.calibration=0.5
@@ -36,6 +38,8 @@ def _args() -> argparse.Namespace:
     p.add_argument("--api-key-env", default=None, help="env var holding the key")
     p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
     p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
+    p.add_argument("--no-held-out", dest="held_out", action="store_false",
+                   help="local: skip the leave-one-out score on the worked-example pool")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="planner config override, repeatable: --set local.max_steps=4")
     return p.parse_args()
@@ -69,6 +73,31 @@ def _load_seconds(cfg: dict) -> float:
     t0 = time.perf_counter()
     load(find_gguf(local.gguf), local.device)
     return time.perf_counter() - t0
+
+
+def held_out(cfg: dict) -> dict:
+    """Local planner on its own example pool, each example planned with the others as the pool."""
+    from psl_ms.planning.backends.local_llm import EXAMPLES
+    from psl_ms.planning.parser import parse_reply
+
+    pool = planner_config(cfg).local.examples or [list(e) for e in EXAMPLES]
+    correct, misses = 0, []
+    for i, (description, objects, reply) in enumerate(pool):
+        others = [list(e) for j, e in enumerate(pool) if j != i]
+        planner = make_planner(OmegaConf.to_container(OmegaConf.merge(
+            cfg, {"local": {"examples": others}})))
+        labels = tuple(o.strip() for o in objects.split(","))
+        want = tuple(parse_reply(reply))
+        try:
+            got = planner.plan(description, labels).as_tuples()
+        except PlanError:
+            got = ()
+        correct += got == want
+        print(f"  {'ok  ' if got == want else 'MISS'} held-out {description[:48]:48s} {list(got)}",
+              flush=True)
+        if got != want:
+            misses.append(description)
+    return {"correct": correct, "total": len(pool), "missed": misses}
 
 
 def evaluate(backend: str, cfg: dict, tasks) -> dict:
@@ -114,6 +143,9 @@ def main() -> None:
         results[backend] = evaluate(backend, cfg, tasks)
         r = results[backend]
         print(f"{backend}: {r['correct']}/{r['total']} exact, {r['seconds_per_plan']:.2f} s/plan")
+        if backend == "local" and args.held_out:
+            r["held_out"] = held_out(cfg)
+            print(f"local held-out examples: {r['held_out']['correct']}/{r['held_out']['total']}")
     summary = {b: {k: v for k, v in r.items() if k != "misses"} | {
         "missed": [m["task"] for m in r["misses"]]} for b, r in results.items()}
     print(json.dumps({"tasks": len(tasks), "overrides": args.overrides, "backends": summary,

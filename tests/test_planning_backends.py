@@ -295,3 +295,28 @@ def test_local_grammar_knows_the_hand() -> None:
     assert ("door", "grasp") in steps
     decoder.cfg = LocalConfig(hand=False)
     assert ("peg", "grasp") in decoder.options([("nut", "grasp")])[1]
+
+
+def test_local_prompt_shows_the_nearest_examples_nearest_last() -> None:
+    """Retrieved in-context examples: the `shots` descriptions sharing the most words with the
+    task's, the nearest right before the task; none is a benchmark description. No model."""
+    from psl_ms.planning.backends.local_llm import EXAMPLES, LocalConfig, chat_messages
+    from psl_ms.planning.base import PlanRequest
+    from psl_ms.planning.prompt import build_prompt
+
+    pool = [["lift the cup.", "cup", '[("cup", "grasp")]'],
+            ["open the drawer.", "drawer", '[("drawer", "open")]'],
+            ["the cup goes into the sink.", "cup, sink", '[("cup", "grasp"), ("sink", "place")]'],
+            ["the pen goes into the box.", "pen, box", '[("pen", "grasp"), ("box", "place")]']]
+    description = "the spoon goes into the drawer."
+    request = PlanRequest(build_prompt(description), description, ("spoon", "drawer"),
+                          ("grasp", "place"))
+    shown = [m["content"] for m in chat_messages(LocalConfig(examples=pool, shots=2), request)
+             if m["role"] == "assistant"]
+    assert shown == [pool[2][2], pool[3][2]]  # tie on overlap: the later is nearer
+    assert len(chat_messages(LocalConfig(examples=pool, shots=None), request)) == 2 * 4 + 1
+    assert len(chat_messages(LocalConfig(examples=pool, shots=0), request)) == 1
+    benchmark = {t.description.lower().rstrip(".") for t in TASKS}
+    assert not benchmark & {d.lower().rstrip(".") for d, _, _ in EXAMPLES}
+    objects = {o.strip() for _, listed, _ in EXAMPLES for o in listed.split(",")}
+    assert not objects & {label for t in TASKS for label in t.labels}

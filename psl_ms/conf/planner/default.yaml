@@ -20,8 +20,9 @@ local:                   # SmolLM2-135M-Instruct on CPU, decoding constrained to
   max_steps: 6
   distinct_steps: true   # no repeated step, no region twice in a row
   hand: true             # no grasp while holding, no place empty-handed (but first), none onto the held
-  calibration: 0.0       # 1: PMI against a content-free description (worse here)
+  calibration: 0.5       # minus 0.5 x log p given a content-free description; 1 = PMI
   system: null
-  examples: null         # null: built-in generic worked examples; [] for zero-shot
+  examples: null         # null: built-in pool of generic worked examples; [] for zero-shot
+  shots: 3               # examples shown: the pool's nearest to the description; null: all
   scene_hint: none       # where "Objects in the scene: <labels>." goes: before | after | none
   joint: false           # score label+condition as one string (measured: no better)
