@@ -3,9 +3,11 @@
 The reference is the paper's GPT-4 plan for each task (Appendix F, all suites, built or not).
 Backends: `paper` (the recorded replies, a check of parser + filter), `local` (the embedded
 SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL / OPENAI_API_KEY).
-For `local` it also scores the pool of worked examples, each answered with itself left out of
-the pool: held-out descriptions, since the pool was written knowing the benchmark's sentence
-forms (--no-held-out skips it). Plans are fresh calls unless --cache. Ends with one JSON line.
+For `local` it also scores two held-out sets (--no-held-out skips them): the pool of worked
+examples, each answered with itself left out of the pool, and :data:`FRESH`, descriptions written
+after the local planner's settings were chosen and never used to choose them. The benchmark
+figure flatters `local`: its example pool was written knowing the benchmark's sentence forms.
+Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py
     python scripts/eval_planner.py --backends local --set local.calibration=0.5
@@ -27,6 +29,27 @@ from psl_ms.planning import BackendUnavailable, PlanError, make_planner
 from psl_ms.planning.backends.openai_api import is_configured
 from psl_ms.planning.planner import planner_config
 from psl_ms.tasks.names import TASKS
+
+FRESH: tuple[tuple[str, tuple[str, ...], tuple[tuple[str, str], ...]], ...] = (
+    ("put the cube in the bin", ("cube", "bin"), (("cube", "grasp"), ("bin", "place"))),
+    ("stack the red block on the blue block", ("red block", "blue block"),
+     (("red block", "grasp"), ("blue block", "place"))),
+    ("open the cabinet", ("cabinet", "cabinet handle"), (("cabinet handle", "open"),)),
+    ("pick up the banana.", ("banana", "plate"), (("banana", "grasp"),)),
+    ("the carrot goes into the pot.", ("pot", "carrot", "knife"),
+     (("carrot", "grasp"), ("pot", "place"))),
+    ("turn the valve.", ("pipe", "valve"), (("valve", "turn"),)),
+    ("push the puck to the goal.", ("goal", "puck"), (("puck", "push"),)),
+    ("close the microwave.", ("microwave door", "table"), (("microwave door", "close"),)),
+    ("place the mug on the coaster and the bowl in the sink.", ("sink", "bowl", "coaster", "mug"),
+     (("mug", "grasp"), ("coaster", "place"), ("bowl", "grasp"), ("sink", "place"))),
+    ("the book goes on shelf 2.", ("book", "shelf 1", "shelf 2"),
+     (("book", "grasp"), ("shelf 2", "place"))),
+    ("lift the yellow sponge.", ("yellow sponge", "sink"), (("yellow sponge", "grasp"),)),
+    ("move the block onto the red square.", ("red square", "block"),
+     (("block", "grasp"), ("red square", "place"))),
+)
+"""Free-text descriptions with the plan a careful reader would write: a test set for `local`."""
 
 
 def _args() -> argparse.Namespace:
@@ -75,29 +98,41 @@ def _load_seconds(cfg: dict) -> float:
     return time.perf_counter() - t0
 
 
-def held_out(cfg: dict) -> dict:
-    """Local planner on its own example pool, each example planned with the others as the pool."""
-    from psl_ms.planning.backends.local_llm import EXAMPLES
-    from psl_ms.planning.parser import parse_reply
-
-    pool = planner_config(cfg).local.examples or [list(e) for e in EXAMPLES]
+def _score(planner_for, cases, tag: str) -> dict:
+    """Exact matches on (description, labels, expected plan) cases; `planner_for(description)`
+    gives the planner that answers it."""
     correct, misses = 0, []
-    for i, (description, objects, reply) in enumerate(pool):
-        others = [list(e) for j, e in enumerate(pool) if j != i]
-        planner = make_planner(OmegaConf.to_container(OmegaConf.merge(
-            cfg, {"local": {"examples": others}})))
-        labels = tuple(o.strip() for o in objects.split(","))
-        want = tuple(parse_reply(reply))
+    for description, labels, want in cases:
         try:
-            got = planner.plan(description, labels).as_tuples()
+            got = planner_for(description).plan(description, labels).as_tuples()
         except PlanError:
             got = ()
         correct += got == want
-        print(f"  {'ok  ' if got == want else 'MISS'} held-out {description[:48]:48s} {list(got)}",
+        print(f"  {'ok  ' if got == want else 'MISS'} {tag} {description[:48]:48s} {list(got)}",
               flush=True)
         if got != want:
             misses.append(description)
-    return {"correct": correct, "total": len(pool), "missed": misses}
+    return {"correct": correct, "total": len(cases), "missed": misses}
+
+
+def held_out(cfg: dict) -> dict:
+    """Local planner on its own example pool, each example planned with the others as the pool,
+    and on the fresh descriptions."""
+    from psl_ms.planning.backends.local_llm import EXAMPLES
+    from psl_ms.planning.parser import parse_reply
+
+    pool = [list(e) for e in planner_config(cfg).local.examples or EXAMPLES]
+
+    def without(description: str):
+        others = [e for e in pool if e[0] != description]
+        return make_planner(OmegaConf.to_container(OmegaConf.merge(
+            cfg, {"local": {"examples": others}})))
+
+    cases = [(d, tuple(o.strip() for o in objects.split(",")), tuple(parse_reply(reply)))
+             for d, objects, reply in pool]
+    planner = make_planner(cfg)
+    return {"pool": _score(without, cases, "pool "),
+            "fresh": _score(lambda _: planner, FRESH, "fresh")}
 
 
 def evaluate(backend: str, cfg: dict, tasks) -> dict:
@@ -145,7 +180,9 @@ def main() -> None:
         print(f"{backend}: {r['correct']}/{r['total']} exact, {r['seconds_per_plan']:.2f} s/plan")
         if backend == "local" and args.held_out:
             r["held_out"] = held_out(cfg)
-            print(f"local held-out examples: {r['held_out']['correct']}/{r['held_out']['total']}")
+            h = r["held_out"]
+            print(f"local held-out: pool {h['pool']['correct']}/{h['pool']['total']}, "
+                  f"fresh {h['fresh']['correct']}/{h['fresh']['total']}")
     summary = {b: {k: v for k, v in r.items() if k != "misses"} | {
         "missed": [m["task"] for m in r["misses"]]} for b, r in results.items()}
     print(json.dumps({"tasks": len(tasks), "overrides": args.overrides, "backends": summary,
