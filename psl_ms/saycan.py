@@ -17,6 +17,7 @@ from typing import Any
 import gymnasium as gym
 import torch
 
+from psl_ms.env import GLOBAL_CAMERAS
 from psl_ms.sequencing.sequencer import Sequencer
 from psl_ms.tasks import resolve
 
@@ -34,7 +35,7 @@ class SayCan:
 
     def __init__(self, env: str, sequencer: Mapping[str, Any], global_size: int | None = None):
         cams = {} if global_size is None else {
-            c: dict(width=global_size, height=global_size) for c in ("global_left", "global_right")}
+            c: dict(width=global_size, height=global_size) for c in GLOBAL_CAMERAS}
         self.env = gym.make(resolve(env), obs_mode="none", control_mode="pd_ee_delta_pose",
                             sim_backend="physx_cpu", render_backend="cpu",
                             sensor_configs=cams, max_episode_steps=None)

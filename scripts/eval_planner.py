@@ -62,7 +62,7 @@ def _args() -> argparse.Namespace:
     p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
     p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
     p.add_argument("--no-held-out", dest="held_out", action="store_false",
-                   help="local: skip the leave-one-out score on the worked-example pool")
+                   help="local: skip the held-out sets (example pool left one out, FRESH)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="planner config override, repeatable: --set local.max_steps=4")
     return p.parse_args()
@@ -98,15 +98,21 @@ def _load_seconds(cfg: dict) -> float:
     return time.perf_counter() - t0
 
 
+def _attempt(planner, description: str, labels, task: str | None = None) -> tuple[tuple, str]:
+    """(the plan's steps, its raw reply) from one call; ((), the error) when planning fails."""
+    try:
+        plan = planner.plan(description, labels, task=task)
+    except PlanError as e:
+        return (), f"{type(e).__name__}: {e}"
+    return plan.as_tuples(), plan.raw
+
+
 def _score(planner_for, cases, tag: str) -> dict:
     """Exact matches on (description, labels, expected plan) cases; `planner_for(description)`
     gives the planner that answers it."""
     correct, misses = 0, []
     for description, labels, want in cases:
-        try:
-            got = planner_for(description).plan(description, labels).as_tuples()
-        except PlanError:
-            got = ()
+        got, _ = _attempt(planner_for(description), description, labels)
         correct += got == want
         print(f"  {'ok  ' if got == want else 'MISS'} {tag} {description[:48]:48s} {list(got)}",
               flush=True)
@@ -143,11 +149,7 @@ def evaluate(backend: str, cfg: dict, tasks) -> dict:
     correct, seconds, misses = 0, [], []
     for task in tasks:
         t0 = time.perf_counter()
-        try:
-            plan = planner.plan(task.description, task.labels, task=task.paper_name)
-            got, note = plan.as_tuples(), plan.raw
-        except PlanError as e:
-            got, note = (), f"{type(e).__name__}: {e}"
+        got, note = _attempt(planner, task.description, task.labels, task=task.paper_name)
         seconds.append(time.perf_counter() - t0)
         ok = got == task.plan
         correct += ok

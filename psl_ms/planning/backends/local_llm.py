@@ -14,8 +14,8 @@ share the most words with the task's, the closest last (retrieved in-context exa
 example nearest to it, and with the whole pool in the prompt it copied the last one shown (see
 BENCHMARKS.md for the measured comparison). Each choice is calibrated: its log-probability
 given the description minus `calibration` times that given a content-free one ("N/A"), as in
-Zhao et al. 2021, "Calibrate before use": 0.5 lifted the held-out figure (5 -> 8 of 19) and kept
-the benchmark's (12 of 23); full PMI (1.0) was worse on both.
+Zhao et al. 2021, "Calibrate before use": 0.5 lifted the example pool's leave-one-out figure
+(5 -> 8 of 19) and kept the benchmark's (12 of 23); full PMI (1.0) was worse on both.
 
 Candidates are cut at BPE pre-token boundaries (letters vs punctuation runs), so encoding a piece
 on its own gives the ids of the whole reply: scores are those of the text the backend returns.
@@ -64,7 +64,8 @@ class LocalConfig:
     calibration: float = 0.5
     """0: raw log-probabilities; 1: minus those given a content-free description (PMI).
     With 3 retrieved examples: 0 / 0.5 / 0.75 / 1 gave 12 / 12 / 9 / 7 of 23 benchmark plans
-    and 5 / 8 / 9 / 5 of 19 held-out ones. It doubles the decoding time (a second context)."""
+    and 5 / 8 / 9 / 5 of the 19 pool examples, each left out in turn. It doubles the decoding
+    time (a second context)."""
     system: str | None = None
     """A system message; None keeps the model's own default from its chat template."""
     examples: list[list[str]] | None = None
@@ -128,7 +129,8 @@ EXAMPLES: tuple[tuple[str, str, str], ...] = (
 benchmark's sentence forms ("X goes into Y", "use the X to ...", "... already in your hand").
 Every condition, plans of 1, 2 and 4 steps, scene objects listed out of plan order (the plan
 follows the description, not the list). `scripts/eval_planner.py` also scores the planner on
-this pool, each example answered from the others: the held-out figure for new descriptions."""
+this pool, each example answered from the others; its examples resemble one another, so that
+figure flatters retrieval, and the script's FRESH descriptions are the one for new text."""
 
 
 def _words(text: str) -> set[str]:
