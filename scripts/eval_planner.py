@@ -3,14 +3,15 @@
 The reference is the paper's GPT-4 plan for each task (Appendix F, all suites, built or not).
 Backends: `paper` (the recorded replies, a check of parser + filter), `local` (the embedded
 SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL / OPENAI_API_KEY).
-For `local` it also scores two held-out sets (--no-held-out skips them): the pool of worked
-examples, each answered with itself left out of the pool, and :data:`FRESH`, descriptions written
-after the local planner's settings were chosen and never used to choose them. The benchmark
-figure flatters `local`: its example pool was written knowing the benchmark's sentence forms.
+For `local` it also scores three held-out sets (--no-held-out skips them): the few-shot pool of
+worked examples, each answered with itself left out of the pool; FRESH, free text written after
+the few-shot settings were chosen; INDEPENDENT, 40 cases written by someone who never saw the
+planner, its examples or its training tasks (`planner_cases.py`): the figure for new text.
 Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py
-    python scripts/eval_planner.py --backends local --set local.calibration=0.5
+    python scripts/eval_planner.py --backends local --set local.adapter=null \
+        --set local.shots=3 --set local.calibration=0.5   # the base model, few-shot
     python scripts/eval_planner.py --backends openai --base-url http://127.0.0.1:11434/v1 \
         --model llama3.1
 """
@@ -24,32 +25,12 @@ import statistics
 import time
 
 from omegaconf import OmegaConf
+from planner_cases import FRESH, INDEPENDENT
 
 from psl_ms.planning import BackendUnavailable, PlanError, make_planner
 from psl_ms.planning.backends.openai_api import is_configured
 from psl_ms.planning.planner import planner_config
 from psl_ms.tasks.names import TASKS
-
-FRESH: tuple[tuple[str, tuple[str, ...], tuple[tuple[str, str], ...]], ...] = (
-    ("put the cube in the bin", ("cube", "bin"), (("cube", "grasp"), ("bin", "place"))),
-    ("stack the red block on the blue block", ("red block", "blue block"),
-     (("red block", "grasp"), ("blue block", "place"))),
-    ("open the cabinet", ("cabinet", "cabinet handle"), (("cabinet handle", "open"),)),
-    ("pick up the banana.", ("banana", "plate"), (("banana", "grasp"),)),
-    ("the carrot goes into the pot.", ("pot", "carrot", "knife"),
-     (("carrot", "grasp"), ("pot", "place"))),
-    ("turn the valve.", ("pipe", "valve"), (("valve", "turn"),)),
-    ("push the puck to the goal.", ("goal", "puck"), (("puck", "push"),)),
-    ("close the microwave.", ("microwave door", "table"), (("microwave door", "close"),)),
-    ("place the mug on the coaster and the bowl in the sink.", ("sink", "bowl", "coaster", "mug"),
-     (("mug", "grasp"), ("coaster", "place"), ("bowl", "grasp"), ("sink", "place"))),
-    ("the book goes on shelf 2.", ("book", "shelf 1", "shelf 2"),
-     (("book", "grasp"), ("shelf 2", "place"))),
-    ("lift the yellow sponge.", ("yellow sponge", "sink"), (("yellow sponge", "grasp"),)),
-    ("move the block onto the red square.", ("red square", "block"),
-     (("block", "grasp"), ("red square", "place"))),
-)
-"""Free-text descriptions with the plan a careful reader would write: a test set for `local`."""
 
 
 def _args() -> argparse.Namespace:
@@ -62,7 +43,7 @@ def _args() -> argparse.Namespace:
     p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
     p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
     p.add_argument("--no-held-out", dest="held_out", action="store_false",
-                   help="local: skip the held-out sets (example pool left one out, FRESH)")
+                   help="local: skip the held-out sets (pool left one out, FRESH, INDEPENDENT)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="planner config override, repeatable: --set local.max_steps=4")
     return p.parse_args()
@@ -90,11 +71,11 @@ def _reachable(backend: str, cfg: dict) -> str | None:
 
 def _load_seconds(cfg: dict) -> float:
     """Model load time of the local backend, measured apart from the per-plan figures."""
-    from psl_ms.planning.backends.local_llm import find_gguf, load
+    from psl_ms.planning.backends.local_llm import find_adapter, find_gguf, load
 
     local = planner_config(cfg).local
     t0 = time.perf_counter()
-    load(find_gguf(local.gguf), local.device)
+    load(find_gguf(local.gguf), local.device, find_adapter(local.adapter))
     return time.perf_counter() - t0
 
 
@@ -122,8 +103,8 @@ def _score(planner_for, cases, tag: str) -> dict:
 
 
 def held_out(cfg: dict) -> dict:
-    """Local planner on its own example pool, each example planned with the others as the pool,
-    and on the fresh descriptions."""
+    """Local planner on its few-shot pool, each example planned with the others as the pool
+    (with no shots: 19 more unseen cases), on FRESH and on INDEPENDENT."""
     from psl_ms.planning.backends.local_llm import EXAMPLES
     from psl_ms.planning.parser import parse_reply
 
@@ -138,7 +119,8 @@ def held_out(cfg: dict) -> dict:
              for d, objects, reply in pool]
     planner = make_planner(cfg)
     return {"pool": _score(without, cases, "pool "),
-            "fresh": _score(lambda _: planner, FRESH, "fresh")}
+            "fresh": _score(lambda _: planner, FRESH, "fresh"),
+            "independent": _score(lambda _: planner, INDEPENDENT, "indep")}
 
 
 def evaluate(backend: str, cfg: dict, tasks) -> dict:
@@ -183,8 +165,8 @@ def main() -> None:
         if backend == "local" and args.held_out:
             r["held_out"] = held_out(cfg)
             h = r["held_out"]
-            print(f"local held-out: pool {h['pool']['correct']}/{h['pool']['total']}, "
-                  f"fresh {h['fresh']['correct']}/{h['fresh']['total']}")
+            print("local held-out: " + ", ".join(
+                f"{name} {h[name]['correct']}/{h[name]['total']}" for name in h))
     summary = {b: {k: v for k, v in r.items() if k != "misses"} | {
         "missed": [m["task"] for m in r["misses"]]} for b, r in results.items()}
     print(json.dumps({"tasks": len(tasks), "overrides": args.overrides, "backends": summary,
