@@ -5,8 +5,9 @@ Backends: `paper` (the recorded replies, a check of parser + filter), `local` (t
 SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL / OPENAI_API_KEY).
 For `local` it also scores three held-out sets (--no-held-out skips them): the few-shot pool of
 worked examples, each answered with itself left out of the pool; FRESH, free text written after
-the few-shot settings were chosen; INDEPENDENT, 40 cases written by someone who never saw the
-planner, its examples or its training tasks (`planner_cases.py`): the figure for new text.
+the few-shot settings were chosen (the fine-tuning's development set); INDEPENDENT, 40 cases
+written by someone who never saw the planner, its examples or its training tasks
+(`planner_cases.py`): the figure for new text.
 Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py

@@ -1,7 +1,8 @@
 """Held-out planner cases for `eval_planner.py`: (description, scene labels, expected plan).
 
-Neither set was used to write the local planner's worked examples or its synthetic training
-tasks (`psl_ms.planning.synthetic`), nor to choose any setting.
+INDEPENDENT has been used for scoring only. FRESH was held out from the few-shot settings, but
+its misses (with the pool's) guided the synthetic generator (`psl_ms.planning.synthetic`): for
+the fine-tuned planner it is a development set, and INDEPENDENT the test set.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ FRESH: tuple[Case, ...] = (
     ),
 )
 """Free-text descriptions with the plan a careful reader would write, written after the few-shot
-settings were chosen (session 4); seen while the synthetic generator was written."""
+settings were chosen; seen, and its misses used, while the synthetic generator was written."""
 
 
 INDEPENDENT: tuple[Case, ...] = (

@@ -7,7 +7,7 @@ at its destination, in the order the description gives; an object already in the
 placed; pushes, turns, opens and closes act on the part the hand touches (a handle where the
 scene has one); a tool is grasped before it pushes. Everyday objects only: no benchmark label,
 object noun or description appears (`tests/test_planning_synthetic.py` checks), so the
-benchmark and the independent held-out set in `scripts/eval_planner.py` stay unseen.
+benchmark and the independent held-out set (`scripts/planner_cases.py`) stay unseen.
 """
 
 from __future__ import annotations
