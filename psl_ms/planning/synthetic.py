@@ -17,6 +17,8 @@ import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
+from .base import Step
+
 Plan = tuple[tuple[str, str], ...]
 
 THINGS = (
@@ -73,7 +75,7 @@ class Example:
     @property
     def reply(self) -> str:
         """The plan as the local decoder writes it."""
-        return "[" + ", ".join(f'("{r}", "{c}")' for r, c in self.plan) + "]"
+        return "[" + ", ".join(str(Step(r, c)) for r, c in self.plan) + "]"
 
 
 class _Draw:
@@ -231,20 +233,17 @@ def _open_close(d: _Draw) -> tuple[str, Plan]:
     if not whole.startswith("lid"):
         part = f"{whole} {d.rng.choices(PARTS, weights=PART_WEIGHTS)[0]}"
         d.siblings.append(whole)
-    target = part or whole
+    plan = ((part or whole, "open" if opening else "close"),)
     if part and d.rng.random() < 0.3:
         forms = (("use {p} to open {w}", "pull {p} to open {w}", "open {w} by its handle",
                   "use {p} to slide {w} open", "grab {p} and open {w}") if opening else
                  ("use {p} to close {w}", "push {p} to shut {w}", "close {w} with {p}"))
-        form = d.rng.choice(forms)
-        return form.format(p=_the(d, part), w=_the(d, whole)), ((target, "open" if opening
-                                                                  else "close"),)
+        return d.rng.choice(forms).format(p=_the(d, part), w=_the(d, whole)), plan
     forms = (("open {w}", "pull {w} open", "swing {w} open", "slide {w} open", "open up {w}",
               "lift {w} open", "pull open {w}", "get {w} open") if opening else
              ("close {w}", "shut {w}", "push {w} closed", "swing {w} shut", "slide {w} closed",
               "push {w} shut", "close up {w}"))
-    text = d.rng.choice(forms).format(w=_the(d, whole))
-    return text, ((target, "open" if opening else "close"),)
+    return d.rng.choice(forms).format(w=_the(d, whole)), plan
 
 
 def _turn(d: _Draw) -> tuple[str, Plan]:

@@ -232,6 +232,11 @@ class _Loaded:
     def encode(self, text: str) -> list[int]:
         return self.tokenizer.encode(text, add_special_tokens=False)
 
+    def chat(self, messages: list[dict[str, str]]) -> str:
+        """The chat as the model reads it, up to the start of its reply."""
+        return self.tokenizer.apply_chat_template(messages, add_generation_prompt=True,
+                                                  tokenize=False)
+
     def forward(self, ids: list[int], past: tuple | None = None) -> tuple[tuple, object]:
         """(key/value cache after `ids`, logits of the next token); `past` is left untouched."""
         import torch
@@ -338,12 +343,10 @@ def _split_chat(chat: str) -> tuple[str, str]:
     return chat[:cut], chat[cut:]
 
 
-def prompt_ids(lm: _Loaded, prompt: str, system: str | None = None) -> list[int]:
-    """The ids the zero-shot model reads for `prompt`, encoded as :class:`_Context` does."""
-    messages = ([] if system is None else [{"role": "system", "content": system}]) + [
-        {"role": "user", "content": prompt}]
-    chat = lm.tokenizer.apply_chat_template(messages, add_generation_prompt=True, tokenize=False)
-    return [i for part in _split_chat(chat) for i in lm.encode(part)]
+def prompt_ids(lm: _Loaded, cfg: LocalConfig, request: PlanRequest) -> list[int]:
+    """The ids the model reads before its reply, encoded as :class:`_Context` does."""
+    shared, own = _split_chat(lm.chat(chat_messages(cfg, request)))
+    return lm.encode(shared) + lm.encode(own)
 
 
 def chat_messages(cfg: LocalConfig, request: PlanRequest,
@@ -409,14 +412,11 @@ class _Decoder:
 
     def __init__(self, lm: _Loaded, cfg: LocalConfig, request: PlanRequest):
         self.lm, self.cfg, self.request = lm, cfg, request
-        template = lm.tokenizer.apply_chat_template
-        self.task = _Context(lm, template(chat_messages(cfg, request), add_generation_prompt=True,
-                                          tokenize=False))
+        self.task = _Context(lm, lm.chat(chat_messages(cfg, request)))
         self.null = None
         if cfg.calibration:
             null_prompt = build_prompt(NULL_DESCRIPTION, request.conditions)
-            self.null = _Context(lm, template(chat_messages(cfg, request, null_prompt),
-                                              add_generation_prompt=True, tokenize=False))
+            self.null = _Context(lm, lm.chat(chat_messages(cfg, request, null_prompt)))
 
     def contexts(self) -> list[_Context]:
         return [self.task] if self.null is None else [self.task, self.null]
