@@ -3,11 +3,12 @@
 The reference is the paper's GPT-4 plan for each task (Appendix F, all suites, built or not).
 Backends: `paper` (the recorded replies, a check of parser + filter), `local` (the embedded
 SmolLM2), `openai` when an endpoint is configured (--base-url / OPENAI_BASE_URL / OPENAI_API_KEY).
-For `local` it also scores three held-out sets (--no-held-out skips them): the few-shot pool of
+For `local` it also scores five held-out sets (--no-held-out skips them): the few-shot pool of
 worked examples, each answered with itself left out of the pool; FRESH, free text written after
-the few-shot settings were chosen (the fine-tuning's development set); INDEPENDENT, 40 cases
-written by someone who never saw the planner, its examples or its training tasks
-(`planner_cases.py`): the figure for new text.
+the few-shot settings were chosen (the fine-tuning's development set); INDEPENDENT, _2 and _3,
+40 cases each, each written by a different agent that never saw the planner, its examples, its
+training tasks or the other sets (`planner_cases.py` says which guided what; _3, from which
+nothing has been changed or chosen, is the figure for new text).
 Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py
@@ -26,7 +27,7 @@ import statistics
 import time
 
 from omegaconf import OmegaConf
-from planner_cases import FRESH, INDEPENDENT
+from planner_cases import FRESH, INDEPENDENT, INDEPENDENT_2, INDEPENDENT_3
 
 from psl_ms.planning import BackendUnavailable, PlanError, make_planner
 from psl_ms.planning.backends.openai_api import is_configured
@@ -105,7 +106,7 @@ def _score(planner_for, cases, tag: str) -> dict:
 
 def held_out(cfg: dict) -> dict:
     """Local planner on its few-shot pool, each example planned with the others as the pool
-    (with no shots: 19 more unseen cases), on FRESH and on INDEPENDENT."""
+    (with no shots: 19 more unseen cases), on FRESH and on the three INDEPENDENT sets."""
     from psl_ms.planning.backends.local_llm import EXAMPLES
     from psl_ms.planning.parser import parse_reply
 
@@ -121,7 +122,9 @@ def held_out(cfg: dict) -> dict:
     planner = make_planner(cfg)
     return {"pool": _score(without, cases, "pool "),
             "fresh": _score(lambda _: planner, FRESH, "fresh"),
-            "independent": _score(lambda _: planner, INDEPENDENT, "indep")}
+            "independent": _score(lambda _: planner, INDEPENDENT, "indep"),
+            "independent_2": _score(lambda _: planner, INDEPENDENT_2, "ind-2"),
+            "independent_3": _score(lambda _: planner, INDEPENDENT_3, "ind-3")}
 
 
 def evaluate(backend: str, cfg: dict, tasks) -> dict:

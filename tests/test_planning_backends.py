@@ -311,7 +311,8 @@ def test_bundled_adapter_ships_with_its_training_record() -> None:
 
 def test_local_grammar_knows_the_hand() -> None:
     """No grasp while holding, no place with an empty hand (but as the first step), none onto
-    the held object; no step twice and no region twice in a row. Runs without the model."""
+    the held object; no step twice (but a place after a new grasp) and no region twice in a
+    row. Runs without the model."""
     from psl_ms.planning.backends.local_llm import LocalConfig, _Decoder
     from psl_ms.planning.base import PlanRequest
 
@@ -328,8 +329,11 @@ def test_local_grammar_knows_the_hand() -> None:
     labels, steps = decoder.options([("nut", "grasp"), ("peg", "place")])
     assert not any(c == "place" for _, c in steps) and ("nut", "grasp") not in steps
     assert ("door", "grasp") in steps
+    two_in_one = [("nut", "grasp"), ("peg", "place"), ("door", "grasp")]
+    assert ("peg", "place") in decoder.options(two_in_one)[1]  # a new grasp: a place may repeat
     decoder.cfg = LocalConfig(hand=False)
     assert ("peg", "grasp") in decoder.options([("nut", "grasp")])[1]
+    assert ("peg", "place") not in decoder.options(two_in_one)[1]
 
 
 def test_local_prompt_shows_the_nearest_examples_nearest_last() -> None:
@@ -355,3 +359,27 @@ def test_local_prompt_shows_the_nearest_examples_nearest_last() -> None:
     assert not benchmark & {d.lower().rstrip(".") for d, _, _ in EXAMPLES}
     objects = {o.strip() for _, listed, _ in EXAMPLES for o in listed.split(",")}
     assert not objects & {label for t in TASKS for label in t.labels}
+
+
+def test_every_held_out_case_is_one_the_grammar_can_write() -> None:
+    """A held-out plan the constrained decoder cannot emit would measure nothing. No model."""
+    import importlib.util
+    from pathlib import Path
+
+    from psl_ms.planning.backends.local_llm import LocalConfig, _Decoder
+    from psl_ms.planning.base import PlanRequest
+    from psl_ms.planning.prompt import CONDITIONS
+
+    path = Path(__file__).parents[1] / "scripts" / "planner_cases.py"
+    spec = importlib.util.spec_from_file_location("planner_cases", path)
+    cases = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cases)
+    decoder = object.__new__(_Decoder)
+    decoder.cfg = LocalConfig()
+    for description, labels, plan in (cases.FRESH + cases.INDEPENDENT + cases.INDEPENDENT_2
+                                      + cases.INDEPENDENT_3):
+        decoder.request = PlanRequest("p", description, labels, CONDITIONS)
+        assert len(plan) <= decoder.cfg.max_steps, description
+        for i, step in enumerate(plan):
+            names, allowed = decoder.options(list(plan[:i]))
+            assert step[0] in names and step in allowed, (description, i)

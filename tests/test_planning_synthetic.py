@@ -13,7 +13,8 @@ from psl_ms.planning.prompt import CONDITIONS
 from psl_ms.planning.synthetic import FAMILIES, _Draw, example, examples
 from psl_ms.tasks.names import TASKS
 
-N = 3000
+N = 4200
+"""Covers every task the shipped adapter trained on (500 steps x 8, and 200 for its dev loss)."""
 BENCHMARK_NOUNS = ("nut", "peg", "can", "milk", "cereal", "bread", "bin", "cube", "wrench",
                    "hammer", "nail", "microwave", "kettle", "burner")
 """Object nouns only the benchmark uses; the generic ones (door, knob, block) may appear."""

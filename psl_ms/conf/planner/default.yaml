@@ -19,7 +19,7 @@ local:                   # SmolLM2-135M-Instruct on CPU, decoding constrained to
   device: cpu
   threads: 1             # torch threads; null: torch default (slower on busy small boxes)
   max_steps: 6
-  distinct_steps: true   # no repeated step, no region twice in a row
+  distinct_steps: true   # no repeated step (but a place, after a new grasp), no region twice in a row
   hand: true             # no grasp while holding, no place empty-handed (but first), none onto the held
   calibration: 0.0       # minus this x log p given a content-free description; 1 = PMI (base model: 0.5)
   system: null

@@ -62,7 +62,8 @@ class LocalConfig:
     max_steps: int = 6
     distinct_steps: bool = True
     """Never offer a step already in the plan, nor the previous step's region again (a stage
-    starts by moving to its region; staying put is a loop, not a plan)."""
+    starts by moving to its region; staying put is a loop, not a plan). With `hand`, a place
+    may repeat ("the fork, then the spoon, into the tray"): each needs a new grasp first."""
     hand: bool = True
     """The grammar knows the hand: no grasp while something is held, no place with nothing in
     it (but as the first step: the task may start with the object in hand), never a place onto
@@ -301,7 +302,7 @@ class LocalBackend:
 
     def cache_extra(self, request: PlanRequest) -> str:
         cfg = self.cfg
-        return repr((self._digest, "constrained-v2", chat_messages(cfg, request), cfg.max_steps,
+        return repr((self._digest, "constrained-v3", chat_messages(cfg, request), cfg.max_steps,
                      cfg.distinct_steps, cfg.calibration, cfg.joint, cfg.hand))
 
     def complete(self, request: PlanRequest) -> str:
@@ -449,8 +450,12 @@ class _Decoder:
                 return label != held and (held is not None or not steps)
             return True
 
+        def is_new(label: str, cond: str) -> bool:
+            repeats_ok = cond == "place" and self.cfg.hand
+            return not distinct or repeats_ok or (label, cond) not in steps
+
         open_steps = {(label, cond) for label in req.labels for cond in req.conditions
-                      if not (distinct and (label, cond) in steps) and fits_hand(label, cond)}
+                      if is_new(label, cond) and fits_hand(label, cond)}
         labels = [label for label in req.labels if label != last_region
                   and any((label, c) in open_steps for c in req.conditions)]
         return labels, open_steps
