@@ -45,7 +45,7 @@ def _args() -> argparse.Namespace:
     p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
     p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
     p.add_argument("--no-held-out", dest="held_out", action="store_false",
-                   help="local: skip the held-out sets (pool left one out, FRESH, INDEPENDENT)")
+                   help="local: skip the held-out sets (pool left one out, FRESH, INDEPENDENT*)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="planner config override, repeatable: --set local.max_steps=4")
     return p.parse_args()
@@ -120,11 +120,10 @@ def held_out(cfg: dict) -> dict:
     cases = [(d, tuple(o.strip() for o in objects.split(",")), tuple(parse_reply(reply)))
              for d, objects, reply in pool]
     planner = make_planner(cfg)
-    return {"pool": _score(without, cases, "pool "),
-            "fresh": _score(lambda _: planner, FRESH, "fresh"),
-            "independent": _score(lambda _: planner, INDEPENDENT, "indep"),
-            "independent_2": _score(lambda _: planner, INDEPENDENT_2, "ind-2"),
-            "independent_3": _score(lambda _: planner, INDEPENDENT_3, "ind-3")}
+    sets = (("fresh", FRESH, "fresh"), ("independent", INDEPENDENT, "indep"),
+            ("independent_2", INDEPENDENT_2, "ind-2"), ("independent_3", INDEPENDENT_3, "ind-3"))
+    return {"pool": _score(without, cases, "pool ")} | {
+        name: _score(lambda _: planner, held, tag) for name, held, tag in sets}
 
 
 def evaluate(backend: str, cfg: dict, tasks) -> dict:

@@ -379,7 +379,4 @@ def test_every_held_out_case_is_one_the_grammar_can_write() -> None:
     for description, labels, plan in (cases.FRESH + cases.INDEPENDENT + cases.INDEPENDENT_2
                                       + cases.INDEPENDENT_3):
         decoder.request = PlanRequest("p", description, labels, CONDITIONS)
-        assert len(plan) <= decoder.cfg.max_steps, description
-        for i, step in enumerate(plan):
-            names, allowed = decoder.options(list(plan[:i]))
-            assert step[0] in names and step in allowed, (description, i)
+        assert decoder.writes(plan), description

@@ -45,10 +45,7 @@ def test_every_plan_is_one_the_constrained_decoder_can_write(data) -> None:
     decoder.cfg = LocalConfig()
     for e in data:
         decoder.request = PlanRequest("p", e.description, e.labels, CONDITIONS)
-        assert len(e.plan) <= decoder.cfg.max_steps, e
-        for i, (label, cond) in enumerate(e.plan):
-            labels, allowed = decoder.options(list(e.plan[:i]))
-            assert label in labels and (label, cond) in allowed, (e, i)
+        assert decoder.writes(e.plan), e
 
 
 def test_no_benchmark_label_object_or_description(data) -> None:

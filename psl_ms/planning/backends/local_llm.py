@@ -433,6 +433,14 @@ class _Decoder:
                 ctx.advance(candidates[best])
         return best
 
+    def writes(self, plan) -> bool:
+        """Whether the grammar lets this decoder emit `plan`, step by step, within max_steps."""
+        def allowed(i: int) -> bool:
+            labels, steps = self.options(list(plan[:i]))
+            return plan[i][0] in labels and tuple(plan[i]) in steps
+
+        return len(plan) <= self.cfg.max_steps and all(allowed(i) for i in range(len(plan)))
+
     def options(self, steps: list[tuple[str, str]]) -> tuple[list[str], set[tuple[str, str]]]:
         """Labels the next step may name, and the (label, condition) pairs still allowed."""
         req, distinct = self.request, self.cfg.distinct_steps
