@@ -7,8 +7,8 @@ For `local` it also scores five held-out sets (--no-held-out skips them): the fe
 worked examples, each answered with itself left out of the pool; FRESH, free text written after
 the few-shot settings were chosen (the fine-tuning's development set); INDEPENDENT, _2 and _3,
 40 cases each, each written by a different agent that never saw the planner, its examples, its
-training tasks or the other sets (`planner_cases.py` says which guided what; _3, from which
-nothing has been changed or chosen, is the figure for new text).
+training tasks or the other sets (`planner_cases.py` says which guided what; _3, which no
+choosing rule or generator change used, is the figure for new text).
 Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py

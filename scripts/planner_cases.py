@@ -3,10 +3,12 @@
 Each INDEPENDENT set was written by a different agent that never saw the planner, its generator
 (`psl_ms.planning.synthetic`) or the other sets, and was added before any model was scored on
 it. What each has been used for since (BENCHMARKS.md, "Planner accuracy"):
-FRESH: held out from the few-shot settings; its misses guided the shipped adapter's generator.
-INDEPENDENT: the shipped adapter's test set; one of its misses guided an experimental generator.
-INDEPENDENT_2: its misses guided an experimental generator, and it helped choose the default
-adapter among four. INDEPENDENT_3: scored only, after that choice: the figure for new text.
+FRESH: held out from the few-shot settings; its misses guided the first generator.
+INDEPENDENT: the first generator's test set; one of its misses guided generator v3.
+INDEPENDENT_2: its misses guided generator v4, and it is in the rule that chose the default.
+INDEPENDENT_3: never in a rule nor a source of generator changes: the figure for new text. It
+has been scored for seven adapters, and v4's lead on it was one reason a second v4 seed was
+trained, so it is not as clean as when it was written.
 """
 
 from __future__ import annotations
@@ -621,4 +623,4 @@ INDEPENDENT_3: tuple[Case, ...] = (
         (("bucket by the fence", "push"),),
     ),
 )
-"""The test set: nothing has been changed or chosen from it."""
+"""The test set: no rule or generator change came from it (see the module docstring)."""

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
+import json
 import re
 from collections import Counter
 
 import pytest
 
-from psl_ms.planning.backends.local_llm import LocalConfig, _Decoder
+from psl_ms.planning.backends.local_llm import BUNDLED_ADAPTER, LocalConfig, _Decoder
 from psl_ms.planning.base import PlanRequest
+from psl_ms.planning.finetune import DEV_TASKS
 from psl_ms.planning.prompt import CONDITIONS
 from psl_ms.planning.synthetic import FAMILIES, _Draw, example, examples
 from psl_ms.tasks.names import TASKS
 
-N = 4200
-"""Covers every task the shipped adapter trained on (500 steps x 8, and 200 for its dev loss)."""
 BENCHMARK_NOUNS = ("nut", "peg", "can", "milk", "cereal", "bread", "bin", "cube", "wrench",
                    "hammer", "nail", "microwave", "kettle", "burner")
 """Object nouns only the benchmark uses; the generic ones (door, knob, block) may appear."""
@@ -22,12 +22,15 @@ BENCHMARK_NOUNS = ("nut", "peg", "can", "milk", "cereal", "bread", "bin", "cube"
 
 @pytest.fixture(scope="module")
 def data():
-    return list(examples(N, seed=0))
+    """Every task the shipped adapter saw (its dev tasks, then its training tasks)."""
+    record = json.loads((BUNDLED_ADAPTER / "training.json").read_text())
+    return list(examples(record["examples_seen"] + DEV_TASKS, seed=record["seed"]))
 
 
-def test_same_seed_same_tasks(data) -> None:
-    assert list(examples(50, seed=0)) == data[:50]
-    assert list(examples(50, seed=1)) != data[:50]
+def test_same_seed_same_tasks() -> None:
+    first = list(examples(50, seed=0))
+    assert list(examples(50, seed=0)) == first
+    assert list(examples(50, seed=1)) != first
 
 
 def test_plans_name_scene_labels_and_known_conditions(data) -> None:

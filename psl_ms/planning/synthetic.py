@@ -5,7 +5,8 @@ BENCHMARKS.md). Fine-tuned on a few thousand generated tasks it learns the plan 
 the paper's Appendix F instead: a pick is a grasp; a move is a grasp of the object then a place
 at its destination, in the order the description gives; an object already in the hand is only
 placed; pushes, turns, opens and closes act on the part the hand touches (a handle where the
-scene has one); a tool is grasped before it pushes. Everyday objects only: no benchmark label,
+scene has one); a tool is grasped before it pushes, but a fixture's own part ("the lower
+lever") is where the hand opens or closes it. Everyday objects only: no benchmark label,
 object noun or description appears (`tests/test_planning_synthetic.py` checks), so the
 benchmark and the independent held-out set (`scripts/planner_cases.py`) stay unseen.
 """
@@ -32,6 +33,12 @@ THINGS = (
     "cookie", "rubber duck", "toy truck", "puzzle piece", "domino", "chess piece", "coin",
     "marble", "vase", "flask", "test tube", "beaker", "pipette", "syringe", "spatula", "whisk",
     "ladle", "tongs", "sticky note", "envelope", "card", "bracelet", "watch", "headphones",
+) + (
+    # Nouns that are also verbs: a terse task opens with one ("file goes into tray 2"), and the
+    # model must still read it as the object.
+    "file", "iron", "saw", "drill", "stamp", "plant", "mop", "lock", "pump", "clip", "pin",
+    "cap", "tape", "fan", "level", "set", "spray", "wrap", "roll", "squeeze bottle",
+    "rattle", "whistle", "bell", "scoop", "peel", "sprout",
 )
 PLACES = (
     "bowl", "basket", "box", "tray", "crate", "shelf", "plate", "pot", "sink", "bucket", "jar",
@@ -62,6 +69,15 @@ TOOLS = ("stick", "spatula", "broom", "ruler", "rod", "paddle", "scraper", "pole
          "ladle", "wooden spoon", "plunger", "rake", "hockey stick", "screwdriver", "mallet")
 DIRECTIONS = ("forward", "backward", "to the left", "to the right", "away", "across the table",
               "toward you", "to the side", "to the edge", "back", "along the counter")
+FIXTURES = ("panel", "gate", "hatch", "shutter", "screen", "window", "flap", "cover",
+            "sliding door", "glass door", "pocket door", "barn door", "cupboard door", "drawer",
+            "partition", "grille", "sash", "trapdoor", "cabinet door", "shoji screen")
+PART_NOUNS = ("handle", "lever", "grip", "rail", "pull", "tab", "strap", "loop", "ring", "knob",
+              "hook", "latch", "rod", "post")
+PART_PLACES = ("left", "right", "leftmost", "rightmost", "top", "bottom", "upper", "lower",
+               "middle", "front", "inner", "outer", "second", "top left", "bottom right")
+PART_LOOKS = ("vertical", "horizontal", "long", "short", "round", "brass", "metal", "wooden",
+              "chrome", "curved", "flat", "black", "silver", "thin", "wide")
 USE_VERBS = ("switch on", "start", "dim", "adjust", "set", "power", "turn on", "control",
              "open", "regulate", "reset", "tune")
 
@@ -185,7 +201,9 @@ def _held(d: _Draw) -> tuple[str, Plan]:
         "you are holding {o}; put it in {c}", "you are holding {o}: place it on {c}",
         "{o} is already in the gripper; place it in {c}", "insert {o} you are holding into {c}",
         "place {o} you already hold onto {c}", "the gripper holds {o}, put it on {c}",
-        "with {o} already grasped, move it to {c}", "drop {o} in your hand into {c}"))
+        "with {o} already grasped, move it to {c}", "drop {o} in your hand into {c}",
+        "holding {o}. put it in {c}", "{o} in hand: place it on {c}", "holding {o}, drop it in {c}",
+        "the robot has {o} in its gripper. set it on {c}", "still holding {o}, put it into {c}"))
     return form.format(o=_the(d, o), c=_the(d, c)), ((c, "place"),)
 
 
@@ -228,6 +246,8 @@ def _open_close(d: _Draw) -> tuple[str, Plan]:
     know whether a handle is there: it learns to prefer one always, and the grammar falls back
     to the whole when the scene has none."""
     whole = d.pick(OPENABLE)
+    if not whole.startswith("lid") and d.rng.random() < 0.3:  # one of several: "the left drawer"
+        whole = d._variant(whole, PART_PLACES[:12])
     opening = d.rng.random() < 0.6
     part = None
     if not whole.startswith("lid"):
@@ -244,6 +264,43 @@ def _open_close(d: _Draw) -> tuple[str, Plan]:
              ("close {w}", "shut {w}", "push {w} closed", "swing {w} shut", "slide {w} closed",
               "push {w} shut", "close up {w}"))
     return d.rng.choice(forms).format(w=_the(d, whole)), plan
+
+
+def _use_part(d: _Draw) -> tuple[str, Plan]:
+    """A fixture worked through one of its parts, named by where and how it looks ("use the
+    lower brass lever to slide the panel"): the part is not a tool to grasp first but the place
+    the hand acts, so the one step opens or closes it. A bare "slide"/"swing" opens: fixtures
+    start shut."""
+    whole = d.pick(FIXTURES)
+    d.present.append(whole)
+    noun = d.rng.choice(PART_NOUNS)
+    place, other = d.rng.sample(PART_PLACES, 2)
+    look = d.rng.choice(("", "", f"{d.rng.choice(PART_LOOKS)} "))
+    part = f"{place} {look}{noun}"
+    d.siblings.append(f"{other} {look}{noun}")
+    opening = d.rng.random() < 0.7
+    verbs = (("slide {w}", "open {w}", "pull {w} open", "swing {w}", "slide {w} open",
+              "swing {w} open", "lift {w}", "pull open {w}") if opening else
+             ("close {w}", "shut {w}", "slide {w} shut", "push {w} closed", "swing {w} shut"))
+    verb = d.rng.choice(verbs).format(w=_the(d, whole))
+    form = d.rng.choice(("use {p} to {v}", "{v} using {p}", "{v} with {p}", "grab {p} and {v}",
+                         "with {p}, {v}", "hold {p} and {v}", "take {p} to {v}"))
+    return form.format(p=_the(d, part), v=verb), ((part, "open" if opening else "close"),)
+
+
+def _terse(d: _Draw) -> tuple[str, Plan]:
+    """Robotics-benchmark shorthand: bare nouns, numbered places, clauses run together
+    ("sponge goes into tray 2, spoon in tray 3")."""
+    pairs = [(d.pick(THINGS), d.place()) for _ in range(1 if d.rng.random() < 0.6 else 2)]
+    first = d.rng.choice(("{o} goes into {c}", "{o} goes in {c}", "{o} goes on {c}",
+                          "{o} into {c}", "{o} belongs in {c}",
+                          "{o} to {c}", "{o} in {c}"))
+    clauses = [first.format(o=pairs[0][0], c=pairs[0][1])]
+    for o, c in pairs[1:]:
+        form = d.rng.choice(("{o} in {c}", "{o} into {c}", "{o} goes into {c}", "{o} on {c}"))
+        clauses.append(form.format(o=o, c=c))
+    plan = tuple(step for o, c in pairs for step in ((o, "grasp"), (c, "place")))
+    return d.rng.choice((", ", " and ", "; ")).join(clauses), plan
 
 
 def _turn(d: _Draw) -> tuple[str, Plan]:
@@ -265,9 +322,14 @@ def _turn(d: _Draw) -> tuple[str, Plan]:
 def _in_place(d: _Draw) -> tuple[str, Plan]:
     """An object named by where it is: the label is the whole phrase ("cup in sink")."""
     o, where = d.pick(THINGS), d.thing(PLACES)
-    prep = d.rng.choice(("in", "on"))
+    prep = d.rng.choice(("in", "on", "in", "on", "by", "near", "under", "next to"))
     label = f"{o} {prep} {where}"
     d.present.append(where)
+    if d.rng.random() < 0.2:
+        form = d.rng.choice(("push the {o} {p} the {w} {dir}", "nudge the {o} {p} the {w} {dir}",
+                             "slide the {o} {p} the {w} {dir}"))
+        return (form.format(o=o, p=prep, w=where, dir=d.rng.choice(DIRECTIONS)),
+                ((label, "push"),))
     if d.rng.random() < 0.5:
         goal = d.place()
         form = d.rng.choice(("move the {o} {p} the {w} into {g}", "move the {o} {p} the {w} to {g}",
@@ -298,20 +360,38 @@ def _with_mark(d: _Draw) -> tuple[str, Plan]:
 
 
 def _then(d: _Draw) -> tuple[str, Plan]:
-    """Two one-object tasks in a row, joined by "and" or "then"; a pick only last (the hand
-    is full after it)."""
-    first = d.rng.choice((_push, _turn, _open_close))
-    second = d.rng.choice((_pick, _push, _turn, _open_close))
+    """Two tasks in a row, joined by "and" or "then". After a pick the hand is full: what
+    follows needs no grasp (a push, a turn, an open or close)."""
+    first = d.rng.choice((_push, _turn, _open_close, _move, _pick, _use_part))
+    hand_free = first is not _pick
+    second = d.rng.choice((_pick, _push, _turn, _open_close, _move, _use_part) if hand_free
+                          else (_push, _turn, _open_close, _use_part))
     a, plan_a = first(d)
     b, plan_b = second(d)
-    joiner = d.rng.choice((", then ", " and then ", " and ", ", and then ", "; then "))
+    joiner = d.rng.choice((", then ", " and then ", " and ", ", and then ", "; then ", ". then ",
+                           ", after that "))
+    if d.rng.random() < 0.15:
+        a = "first " + a
     return a + joiner + b, plan_a + plan_b
+
+
+def _gather(d: _Draw) -> tuple[str, Plan]:
+    """Several objects to one place, each its own grasp and place, in the order named."""
+    things = [d.thing() for _ in range(d.rng.choice((2, 2, 3)))]
+    c = d.place()
+    named = [_the(d, o) for o in things]
+    listed = ", ".join(named[:-1]) + d.rng.choice((" and ", ", and ")) + named[-1]
+    form = d.rng.choice(("put {l} in {c}", "place {l} into {c}", "move {l} onto {c}",
+                         "{l} go into {c}", "put {l} on {c}, in that order",
+                         "drop {l} into {c}", "stack {l} on {c}", "load {l} into {c}"))
+    plan = tuple(step for o in things for step in ((o, "grasp"), (c, "place")))
+    return form.format(l=listed, c=_the(d, c)), plan
 
 
 FAMILIES: tuple[tuple[Callable[[_Draw], tuple[str, Plan]], float], ...] = (
     (_pick, 0.14), (_move, 0.2), (_moves, 0.13), (_held, 0.06), (_push, 0.1),
     (_tool_push, 0.06), (_open_close, 0.1), (_turn, 0.09), (_in_place, 0.05),
-    (_with_mark, 0.03), (_then, 0.04))
+    (_with_mark, 0.03), (_then, 0.07), (_use_part, 0.04), (_terse, 0.05), (_gather, 0.04))
 
 
 def _distractors(d: _Draw, taken: set[str]) -> list[str]:
