@@ -313,27 +313,25 @@ def test_local_grammar_knows_the_hand() -> None:
     """No grasp while holding, no place with an empty hand (but as the first step), none onto
     the held object; no step twice (but a place after a new grasp) and no region twice in a
     row. Runs without the model."""
-    from psl_ms.planning.backends.local_llm import LocalConfig, _Decoder
+    from psl_ms.planning.backends.local_llm import LocalConfig, PlanGrammar
     from psl_ms.planning.base import PlanRequest
 
-    decoder = object.__new__(_Decoder)
-    decoder.cfg = LocalConfig()
-    decoder.request = PlanRequest("p", "d", ("nut", "peg", "door"),
-                                  ("grasp", "place", "push", "open"))
-    labels, steps = decoder.options([])
+    request = PlanRequest("p", "d", ("nut", "peg", "door"), ("grasp", "place", "push", "open"))
+    grammar = PlanGrammar(LocalConfig(), request)
+    labels, steps = grammar.options([])
     assert ("peg", "place") in steps  # a first place: the object may start in the hand
-    labels, steps = decoder.options([("nut", "grasp")])
+    labels, steps = grammar.options([("nut", "grasp")])
     assert "nut" not in labels
     assert not any(c == "grasp" for _, c in steps)
     assert ("peg", "place") in steps and ("door", "push") in steps
-    labels, steps = decoder.options([("nut", "grasp"), ("peg", "place")])
+    labels, steps = grammar.options([("nut", "grasp"), ("peg", "place")])
     assert not any(c == "place" for _, c in steps) and ("nut", "grasp") not in steps
     assert ("door", "grasp") in steps
     two_in_one = [("nut", "grasp"), ("peg", "place"), ("door", "grasp")]
-    assert ("peg", "place") in decoder.options(two_in_one)[1]  # a new grasp: a place may repeat
-    decoder.cfg = LocalConfig(hand=False)
-    assert ("peg", "grasp") in decoder.options([("nut", "grasp")])[1]
-    assert ("peg", "place") not in decoder.options(two_in_one)[1]
+    assert ("peg", "place") in grammar.options(two_in_one)[1]  # a new grasp: a place may repeat
+    grammar = PlanGrammar(LocalConfig(hand=False), request)
+    assert ("peg", "grasp") in grammar.options([("nut", "grasp")])[1]
+    assert ("peg", "place") not in grammar.options(two_in_one)[1]
 
 
 def test_local_prompt_shows_the_nearest_examples_nearest_last() -> None:
@@ -366,7 +364,7 @@ def test_every_held_out_case_is_one_the_grammar_can_write() -> None:
     import importlib.util
     from pathlib import Path
 
-    from psl_ms.planning.backends.local_llm import LocalConfig, _Decoder
+    from psl_ms.planning.backends.local_llm import LocalConfig, PlanGrammar
     from psl_ms.planning.base import PlanRequest
     from psl_ms.planning.prompt import CONDITIONS
 
@@ -374,9 +372,7 @@ def test_every_held_out_case_is_one_the_grammar_can_write() -> None:
     spec = importlib.util.spec_from_file_location("planner_cases", path)
     cases = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(cases)
-    decoder = object.__new__(_Decoder)
-    decoder.cfg = LocalConfig()
     for description, labels, plan in (cases.FRESH + cases.INDEPENDENT + cases.INDEPENDENT_2
                                       + cases.INDEPENDENT_3):
-        decoder.request = PlanRequest("p", description, labels, CONDITIONS)
-        assert decoder.writes(plan), description
+        grammar = PlanGrammar(LocalConfig(), PlanRequest("p", description, labels, CONDITIONS))
+        assert grammar.writes(plan), description

@@ -8,7 +8,7 @@ from collections import Counter
 
 import pytest
 
-from psl_ms.planning.backends.local_llm import BUNDLED_ADAPTER, LocalConfig, _Decoder
+from psl_ms.planning.backends.local_llm import BUNDLED_ADAPTER, LocalConfig, PlanGrammar
 from psl_ms.planning.base import PlanRequest
 from psl_ms.planning.finetune import DEV_TASKS
 from psl_ms.planning.prompt import CONDITIONS
@@ -44,11 +44,9 @@ def test_plans_name_scene_labels_and_known_conditions(data) -> None:
 
 def test_every_plan_is_one_the_constrained_decoder_can_write(data) -> None:
     """Training on a plan the grammar forbids would teach what decoding can never emit."""
-    decoder = object.__new__(_Decoder)
-    decoder.cfg = LocalConfig()
     for e in data:
-        decoder.request = PlanRequest("p", e.description, e.labels, CONDITIONS)
-        assert decoder.writes(e.plan), e
+        grammar = PlanGrammar(LocalConfig(), PlanRequest("p", e.description, e.labels, CONDITIONS))
+        assert grammar.writes(e.plan), e
 
 
 def test_no_benchmark_label_object_or_description(data) -> None:

@@ -408,33 +408,16 @@ class _Context:
         return (token_lp * mask).sum(1)
 
 
-class _Decoder:
-    """Grammar-constrained decoding of one plan: label, condition, stop-or-continue, repeat."""
+@dataclass(frozen=True)
+class PlanGrammar:
+    """What the constrained decoder may write for one request: the steps open after a plan
+    prefix. Needs no model, so tests can check plans against it directly."""
 
-    def __init__(self, lm: _Loaded, cfg: LocalConfig, request: PlanRequest):
-        self.lm, self.cfg, self.request = lm, cfg, request
-        self.task = _Context(lm, lm.chat(chat_messages(cfg, request)))
-        self.null = None
-        if cfg.calibration:
-            null_prompt = build_prompt(NULL_DESCRIPTION, request.conditions)
-            self.null = _Context(lm, lm.chat(chat_messages(cfg, request, null_prompt)))
-
-    def contexts(self) -> list[_Context]:
-        return [self.task] if self.null is None else [self.task, self.null]
-
-    def choose(self, candidates: list[list[int]], advance: bool = True) -> int:
-        """Index of the best candidate; every context then continues with it."""
-        score = self.task.scores(candidates)
-        if self.null is not None:
-            score = score - self.cfg.calibration * self.null.scores(candidates)
-        best = int(score.argmax())
-        if advance:
-            for ctx in self.contexts():
-                ctx.advance(candidates[best])
-        return best
+    cfg: LocalConfig
+    request: PlanRequest
 
     def writes(self, plan) -> bool:
-        """Whether the grammar lets this decoder emit `plan`, step by step, within max_steps."""
+        """Whether the decoder may emit `plan`, step by step, within max_steps."""
         def allowed(i: int) -> bool:
             labels, steps = self.options(list(plan[:i]))
             return plan[i][0] in labels and tuple(plan[i]) in steps
@@ -468,6 +451,33 @@ class _Decoder:
                   and any((label, c) in open_steps for c in req.conditions)]
         return labels, open_steps
 
+
+class _Decoder:
+    """Grammar-constrained decoding of one plan: label, condition, stop-or-continue, repeat."""
+
+    def __init__(self, lm: _Loaded, cfg: LocalConfig, request: PlanRequest):
+        self.lm, self.cfg, self.request = lm, cfg, request
+        self.grammar = PlanGrammar(cfg, request)
+        self.task = _Context(lm, lm.chat(chat_messages(cfg, request)))
+        self.null = None
+        if cfg.calibration:
+            null_prompt = build_prompt(NULL_DESCRIPTION, request.conditions)
+            self.null = _Context(lm, lm.chat(chat_messages(cfg, request, null_prompt)))
+
+    def contexts(self) -> list[_Context]:
+        return [self.task] if self.null is None else [self.task, self.null]
+
+    def choose(self, candidates: list[list[int]], advance: bool = True) -> int:
+        """Index of the best candidate; every context then continues with it."""
+        score = self.task.scores(candidates)
+        if self.null is not None:
+            score = score - self.cfg.calibration * self.null.scores(candidates)
+        best = int(score.argmax())
+        if advance:
+            for ctx in self.contexts():
+                ctx.advance(candidates[best])
+        return best
+
     def run(self) -> str:
         req, cfg = self.request, self.cfg
         for ctx in self.contexts():
@@ -475,7 +485,7 @@ class _Decoder:
         text, steps = OPEN, []
         enc = self.lm.encode
         while True:
-            labels, open_steps = self.options(steps)
+            labels, open_steps = self.grammar.options(steps)
             if cfg.joint:
                 pairs = sorted(open_steps - {p for p in open_steps if p[0] not in labels},
                                key=lambda p: (req.labels.index(p[0]), req.conditions.index(p[1])))
@@ -486,7 +496,7 @@ class _Decoder:
                 cond = conds[self.choose([enc(c) for c in conds])]
             steps.append((label, cond))
             text += f"{label}{SEP}{cond}"
-            if len(steps) >= cfg.max_steps or not self.options(steps)[0]:
+            if len(steps) >= cfg.max_steps or not self.grammar.options(steps)[0]:
                 break
             stop, more = enc(CLOSE) + [self.lm.end_id], enc(NEXT)
             if self.choose([stop, more], advance=False) == 0:
