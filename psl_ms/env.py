@@ -35,6 +35,19 @@ OBS_MODES = ("wrist", "global", "both", "state")
 GLOBAL_CAMERAS = ("global_left", "global_right")
 
 
+def runs_alike(a: Sequence[tuple[str, str]], b: Sequence[tuple[str, str]]) -> bool:
+    """Whether PSLEnv runs plans `a` and `b` step for step the same: the same regions in the
+    same order and the same conditions, except the last stage's condition, which ends nothing
+    (that stage runs until the task succeeds or it times out) and which the Sequencer reads
+    only as place or not. Two plans that differ only there are one plan to the pipeline."""
+    a, b = [tuple(s) for s in a], [tuple(s) for s in b]
+    if len(a) != len(b) or not a:
+        return a == b
+    (region_a, last_a), (region_b, last_b) = a[-1], b[-1]
+    return (a[:-1] == b[:-1] and region_a == region_b
+            and (last_a == "place") == (last_b == "place"))
+
+
 class PSLEnv:
     """Plan-Seq-Learn episodes over a ManiSkill task (see the module docstring)."""
 

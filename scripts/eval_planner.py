@@ -9,6 +9,8 @@ the few-shot settings were chosen (the fine-tuning's development set); INDEPENDE
 40 cases each, each written by a different agent that never saw the planner, its examples, its
 training tasks or the other sets (`planner_cases.py` says which guided what; _3, which no
 choosing rule or generator change used, is the figure for new text).
+Beside exact matches it counts the plans that PSLEnv runs exactly like the reference
+(`psl_ms.env.runs_alike`: they differ at most in the last stage's condition, which ends nothing).
 Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py
@@ -29,6 +31,7 @@ import time
 from omegaconf import OmegaConf
 from planner_cases import FRESH, INDEPENDENT, INDEPENDENT_2, INDEPENDENT_3
 
+from psl_ms.env import runs_alike
 from psl_ms.planning import BackendUnavailable, PlanError, make_planner
 from psl_ms.planning.backends.openai_api import is_configured
 from psl_ms.planning.planner import planner_config
@@ -90,18 +93,24 @@ def _attempt(planner, description: str, labels, task: str | None = None) -> tupl
     return plan.as_tuples(), plan.raw
 
 
+def _verdict(got: tuple, want: tuple) -> str:
+    """'ok' for an exact match, 'alike' for a plan PSLEnv runs the same way, else 'MISS'."""
+    return "ok" if got == want else "alike" if runs_alike(got, want) else "MISS"
+
+
 def _score(planner_for, cases, tag: str) -> dict:
-    """Exact matches on (description, labels, expected plan) cases; `planner_for(description)`
-    gives the planner that answers it."""
-    correct, misses = 0, []
+    """Exact matches (and plans that run alike) on (description, labels, expected plan) cases;
+    `planner_for(description)` gives the planner that answers it."""
+    correct, alike, misses = 0, 0, []
     for description, labels, want in cases:
         got, _ = _attempt(planner_for(description), description, labels)
-        correct += got == want
-        print(f"  {'ok  ' if got == want else 'MISS'} {tag} {description[:48]:48s} {list(got)}",
-              flush=True)
+        verdict = _verdict(got, want)
+        correct += verdict == "ok"
+        alike += verdict != "MISS"
+        print(f"  {verdict:5s} {tag} {description[:48]:48s} {list(got)}", flush=True)
         if got != want:
             misses.append(description)
-    return {"correct": correct, "total": len(cases), "missed": misses}
+    return {"correct": correct, "runs_alike": alike, "total": len(cases), "missed": misses}
 
 
 def held_out(cfg: dict) -> dict:
@@ -131,19 +140,21 @@ def evaluate(backend: str, cfg: dict, tasks) -> dict:
     result: dict = {"model": planner.backends()[0].model}
     if backend == "local":
         result["load_s"] = round(_load_seconds(cfg), 2)
-    correct, seconds, misses = 0, [], []
+    correct, alike, seconds, misses = 0, 0, [], []
     for task in tasks:
         t0 = time.perf_counter()
         got, note = _attempt(planner, task.description, task.labels, task=task.paper_name)
         seconds.append(time.perf_counter() - t0)
-        ok = got == task.plan
-        correct += ok
-        print(f"  {'ok  ' if ok else 'MISS'} {seconds[-1]:6.2f}s {task.paper_name:24s} "
-              f"{list(got)}", flush=True)
-        if not ok:
+        verdict = _verdict(got, task.plan)
+        correct += verdict == "ok"
+        alike += verdict != "MISS"
+        print(f"  {verdict:5s} {seconds[-1]:6.2f}s {task.paper_name:24s} {list(got)}", flush=True)
+        if verdict != "ok":
             misses.append({"task": task.paper_name, "got": [list(s) for s in got],
-                           "expected": [list(s) for s in task.plan], "raw": note[:300]})
-    result.update(correct=correct, total=len(tasks), accuracy=round(correct / len(tasks), 4),
+                           "expected": [list(s) for s in task.plan],
+                           "runs_alike": verdict == "alike", "raw": note[:300]})
+    result.update(correct=correct, runs_alike=alike, total=len(tasks),
+                  accuracy=round(correct / len(tasks), 4),
                   seconds_per_plan=round(statistics.mean(seconds), 3),
                   seconds_max=round(max(seconds), 3), misses=misses)
     return result
@@ -164,12 +175,14 @@ def main() -> None:
         print(f"{backend}:")
         results[backend] = evaluate(backend, cfg, tasks)
         r = results[backend]
-        print(f"{backend}: {r['correct']}/{r['total']} exact, {r['seconds_per_plan']:.2f} s/plan")
+        print(f"{backend}: {r['correct']}/{r['total']} exact, {r['runs_alike']} run alike, "
+              f"{r['seconds_per_plan']:.2f} s/plan")
         if backend == "local" and args.held_out:
             r["held_out"] = held_out(cfg)
             h = r["held_out"]
-            print("local held-out: " + ", ".join(
-                f"{name} {h[name]['correct']}/{h[name]['total']}" for name in h))
+            print("local held-out (exact, run alike): " + ", ".join(
+                f"{name} {h[name]['correct']}/{h[name]['runs_alike']}/{h[name]['total']}"
+                for name in h))
     summary = {b: {k: v for k, v in r.items() if k != "misses"} | {
         "missed": [m["task"] for m in r["misses"]]} for b, r in results.items()}
     print(json.dumps({"tasks": len(tasks), "overrides": args.overrides, "backends": summary,

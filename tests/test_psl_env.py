@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from psl_ms.env import PSLEnv
+from psl_ms.env import PSLEnv, runs_alike
 
 FAST = dict(obs="state", conditions="sim", sequencer={"motion": {"mode": "teleport"}})
 
@@ -71,6 +71,45 @@ def test_condition_advances_to_the_next_stage_before_the_timeout():
         assert int(env.stage[0]) == 1 and int(env.stage_steps[0]) == 0
     finally:
         env.close()
+
+
+def test_plans_differing_only_in_the_last_condition_run_alike(lift):
+    """The figure eval_planner reports beside exact match: checked here on the env itself."""
+    assert lift.plan == [("red cube", "grasp")]
+    pushed = PSLEnv("Lift", plan=[("red cube", "push")], **FAST)
+    try:
+        assert runs_alike(lift.plan, pushed.plan)
+        runs = []
+        for env in (lift, pushed):
+            obs, _ = env.reset(seed=4)
+            trace, met = [obs], []
+            for a in GRASP_AND_LIFT + [act(0.1, -1.0)] * 4:
+                obs, reward, terminated, truncated, info = env.step(a)
+                trace += [obs, reward, terminated, truncated, env.stage.clone(), tcp(env)]
+                met.append(bool(info["condition_met"].any()))
+            runs.append((trace, met))
+        (grasped, met_grasp), (pushing, met_push) = runs
+        assert met_grasp != met_push  # the last condition was judged differently ...
+        for x, y in zip(grasped, pushing, strict=True):  # ... and changed nothing
+            assert torch.equal(torch.as_tensor(x), torch.as_tensor(y))
+    finally:
+        pushed.close()
+
+
+@pytest.mark.parametrize(("a", "b", "alike"), [
+    ([("door handle", "grasp")], [("door handle", "open")], True),
+    ([("can", "grasp"), ("bin 1", "place")], [("can", "grasp"), ("bin 1", "place")], True),
+    ([("can", "grasp"), ("bin 1", "place")], [("can", "grasp"), ("bin 1", "push")], False),
+    ([("can", "grasp"), ("bin 1", "place")], [("can", "push"), ("bin 1", "place")], False),
+    ([("can", "grasp"), ("bin 1", "place")], [("can", "grasp"), ("bin 2", "place")], False),
+    ([("cube", "grasp")], [("cube", "grasp"), ("bin", "place")], False),
+    ([("milk", "grasp"), ("bin 2", "place"), ("cereal", "grasp"), ("bin 3", "place")],
+     [("cereal", "grasp"), ("bin 3", "place"), ("milk", "grasp"), ("bin 2", "place")], False),
+    ([], [], True),
+    ([], [("cube", "grasp")], False),
+])
+def test_runs_alike(a, b, alike):
+    assert runs_alike(a, b) is alike and runs_alike(b, a) is alike
 
 
 def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
