@@ -108,7 +108,7 @@ def _score(planner_for, cases, tag: str) -> dict:
         correct += verdict == "ok"
         alike += verdict != "MISS"
         print(f"  {verdict:5s} {tag} {description[:48]:48s} {list(got)}", flush=True)
-        if got != want:
+        if verdict != "ok":
             misses.append(description)
     return {"correct": correct, "runs_alike": alike, "total": len(cases), "missed": misses}
 

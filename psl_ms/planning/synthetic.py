@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import random
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 
 from .base import Step
@@ -143,6 +143,11 @@ def _the(draw: _Draw, noun: str) -> str:
     return noun if draw.rng.random() < bare else f"the {noun}"
 
 
+def _carry(moves: Iterable[tuple[str, str]]) -> Plan:
+    """Each (object, destination) in turn: grasp the object, place it at the destination."""
+    return tuple(step for o, c in moves for step in ((o, "grasp"), (c, "place")))
+
+
 def _pick(d: _Draw) -> tuple[str, Plan]:
     o = d.thing()
     if d.rng.random() < 0.35:
@@ -188,8 +193,7 @@ def _moves(d: _Draw) -> tuple[str, Plan]:
     text = joiner.join(clauses) if n == 2 else ", ".join(clauses[:-1]) + joiner + clauses[-1]
     if d.rng.random() < 0.15:
         text = "first " + text
-    plan = tuple(step for o, c in pairs for step in ((o, "grasp"), (c, "place")))
-    return text, plan
+    return text, _carry(pairs)
 
 
 def _held(d: _Draw) -> tuple[str, Plan]:
@@ -299,8 +303,7 @@ def _terse(d: _Draw) -> tuple[str, Plan]:
     for o, c in pairs[1:]:
         form = d.rng.choice(("{o} in {c}", "{o} into {c}", "{o} goes into {c}", "{o} on {c}"))
         clauses.append(form.format(o=o, c=c))
-    plan = tuple(step for o, c in pairs for step in ((o, "grasp"), (c, "place")))
-    return d.rng.choice((", ", " and ", "; ")).join(clauses), plan
+    return d.rng.choice((", ", " and ", "; ")).join(clauses), _carry(pairs)
 
 
 def _turn(d: _Draw) -> tuple[str, Plan]:
@@ -384,8 +387,7 @@ def _gather(d: _Draw) -> tuple[str, Plan]:
     form = d.rng.choice(("put {l} in {c}", "place {l} into {c}", "move {l} onto {c}",
                          "{l} go into {c}", "put {l} on {c}, in that order",
                          "drop {l} into {c}", "stack {l} on {c}", "load {l} into {c}"))
-    plan = tuple(step for o in things for step in ((o, "grasp"), (c, "place")))
-    return form.format(l=listed, c=_the(d, c)), plan
+    return form.format(l=listed, c=_the(d, c)), _carry((o, c) for o in things)
 
 
 FAMILIES: tuple[tuple[Callable[[_Draw], tuple[str, Plan]], float], ...] = (

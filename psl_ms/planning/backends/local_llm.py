@@ -480,12 +480,12 @@ class _Decoder:
 
     def run(self) -> str:
         req, cfg = self.request, self.cfg
-        for ctx in self.contexts():
-            ctx.advance(self.lm.encode(OPEN))
-        text, steps = OPEN, []
         enc = self.lm.encode
+        for ctx in self.contexts():
+            ctx.advance(enc(OPEN))
+        text, steps = OPEN, []
+        labels, open_steps = self.grammar.options(steps)
         while True:
-            labels, open_steps = self.grammar.options(steps)
             if cfg.joint:
                 pairs = sorted(open_steps - {p for p in open_steps if p[0] not in labels},
                                key=lambda p: (req.labels.index(p[0]), req.conditions.index(p[1])))
@@ -496,7 +496,8 @@ class _Decoder:
                 cond = conds[self.choose([enc(c) for c in conds])]
             steps.append((label, cond))
             text += f"{label}{SEP}{cond}"
-            if len(steps) >= cfg.max_steps or not self.grammar.options(steps)[0]:
+            labels, open_steps = self.grammar.options(steps)  # what the next step may be
+            if len(steps) >= cfg.max_steps or not labels:
                 break
             stop, more = enc(CLOSE) + [self.lm.end_id], enc(NEXT)
             if self.choose([stop, more], advance=False) == 0:
