@@ -226,7 +226,7 @@ class DrQV2Agent:
                  stddev_schedule: str | float = "linear(1.0,0.1,500000)",
                  stddev_clip: float = 0.3, batch_size: int = 256, encoder: str = "conv",
                  aug_pad: int = 4, state_hidden_dim: int = 256, channels_last: bool = True,
-                 reuse_cpu_memory: bool = True, torch_threads: int | None = None):
+                 reuse_cpu_memory: bool = True):
         self.obs_shape, self.action_shape = tuple(obs_shape), tuple(action_shape)
         self.device = torch.device(resolve_device(device))
         self.critic_target_tau = critic_target_tau
@@ -237,8 +237,6 @@ class DrQV2Agent:
         self.batch_size = batch_size
         if reuse_cpu_memory and self.device.type == "cpu":
             reuse_freed_memory()
-        if torch_threads:  # process-wide; 1 beats 2 when other processes load a 2-core box
-            torch.set_num_threads(torch_threads)
 
         if encoder == "conv":
             self.encoder: nn.Module = Encoder(obs_shape, channels_last).to(self.device)

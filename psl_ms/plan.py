@@ -3,16 +3,52 @@
     python -m psl_ms.plan env=NutAssembly
     python -m psl_ms.plan env=NutAssembly planner=paper
     python -m psl_ms.plan task="put the cube in the bin" objects="[cube, bin]"
+    python -m psl_ms.plan task="put the mug on the shelf, then close the cabinet" \
+        objects="mug, shelf, cabinet"
+
+`task=` and `objects=` take free text: commas, quotes, brackets and `${` are the user's words,
+not Hydra's syntax (this command quotes them before Hydra parses its overrides). Other Hydra
+commands need the quoting spelled out: 'task="put the mug on the shelf, then close it"'.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 
 import hydra
 from omegaconf import DictConfig
 
 from psl_ms.planning import PlanError, make_planner
+
+FREE_TEXT = ("task", "objects")
+"""Overrides whose values are the user's words: quoted for Hydra unless already quoted (and,
+for objects, unless a [list])."""
+
+
+def hydra_quoted(text: str) -> str:
+    """`text` as a single-quoted Hydra override value that reads back as exactly `text`:
+    a quote and the backslashes before it are escaped, as are trailing backslashes (the
+    closing quote follows) and `${` (OmegaConf would interpolate it)."""
+    text = re.sub(r"(\\*)\$\{", lambda m: m.group(1) * 2 + "\\${", text)
+    text = re.sub(r"(\\*)'", lambda m: m.group(1) * 2 + "\\'", text)
+    text = re.sub(r"(\\+)$", lambda m: m.group(1) * 2, text)
+    return f"'{text}'"
+
+
+def quote_free_text(args: list[str]) -> list[str]:
+    """Command-line overrides with the free-text ones quoted, so that
+    `task=put the mug on the shelf, then close the cabinet` is one string, not a sweep."""
+    out = []
+    for arg in args:
+        key, eq, value = arg.partition("=")
+        bare = key.lstrip("+")
+        quoted = len(value) >= 2 and value[0] == value[-1] and value[0] in "'\""
+        listed = bare == "objects" and value.startswith("[")
+        if eq and bare in FREE_TEXT and value not in ("", "null") and not quoted and not listed:
+            arg = f"{key}={hydra_quoted(value)}"
+        out.append(arg)
+    return out
 
 
 def _task(cfg: DictConfig) -> tuple[str, list[str], str | None]:
@@ -57,4 +93,5 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
+    sys.argv[1:] = quote_free_text(sys.argv[1:])
     main()

@@ -5,8 +5,11 @@ stage, then hand-engineered primitives instead of a learned policy.
   close, lift;
 - place: lower the held object until it is blocked, open, lift.
 
-"Blocked" is proprioceptive: the TCP stops following a downward command. Affordances are 1, as
-in the paper's motion-planned skills.
+"Blocked" is proprioceptive: the TCP stops following a downward command, judged from the third
+step of each lowering on (`pd_ee_delta_pose` from rest covers only about 2 mm of the first 1 cm
+command, which reads as blocked). Lifts go on until the TCP has risen `lift`, not for a fixed
+number of commands (the controller covers about 40 % of each). Affordances are 1, as in the
+paper's motion-planned skills.
 """
 
 from __future__ import annotations
@@ -17,7 +20,6 @@ from typing import Any
 import gymnasium as gym
 import torch
 
-from psl_ms.env import GLOBAL_CAMERAS
 from psl_ms.sequencing.sequencer import Sequencer
 from psl_ms.tasks import resolve
 
@@ -30,12 +32,16 @@ class SayCan:
     lower_step: float = 0.01  # m commanded per control step while lowering
     blocked_below: float = 0.002  # m: less progress than this means contact
     max_lower_steps: int = 30
+    start_steps: int = 2  # steps of a lowering before "blocked" is judged (it starts from rest)
     grip_steps: int = 8
-    lift: float = 0.1
+    lift: float = 0.1  # m the TCP rises after a grasp or a place
+    lift_step: float = 0.02
+    max_lift_steps: int = 20
 
     def __init__(self, env: str, sequencer: Mapping[str, Any], global_size: int | None = None):
+        cameras = ("global_left", "global_right")  # the task's two global RGB-D views
         cams = {} if global_size is None else {
-            c: dict(width=global_size, height=global_size) for c in GLOBAL_CAMERAS}
+            c: dict(width=global_size, height=global_size) for c in cameras}
         self.env = gym.make(resolve(env), obs_mode="none", control_mode="pd_ee_delta_pose",
                             sim_backend="physx_cpu", render_backend="cpu",
                             sensor_configs=cams, max_episode_steps=None)
@@ -56,10 +62,10 @@ class SayCan:
         return float(self.task.agent.tcp_pose.p[0, 2])
 
     def lower_until_blocked(self) -> None:
-        for _ in range(self.max_lower_steps):
+        for k in range(self.max_lower_steps):
             before = self.tcp_z()
             self.act(-self.lower_step)
-            if before - self.tcp_z() < self.blocked_below and self.steps > 2:
+            if k >= self.start_steps and before - self.tcp_z() < self.blocked_below:
                 return
 
     def grip(self, gripper: float) -> None:
@@ -67,8 +73,11 @@ class SayCan:
             self.act(0.0, gripper)
 
     def raise_tcp(self) -> None:
-        for _ in range(int(self.lift / 0.02)):
-            self.act(0.02)
+        start = self.tcp_z()
+        for _ in range(self.max_lift_steps):
+            if self.tcp_z() - start >= self.lift:
+                return
+            self.act(self.lift_step)
 
     def run(self, plan: Sequence[tuple[str, str]], seed: int) -> dict[str, Any]:
         self.env.reset(seed=seed)

@@ -7,15 +7,24 @@
 Writes to `out_dir` (runs/<env>/<method>-<obs>/seed<k>): TensorBoard events, `train.csv` and
 `eval.csv`, `checkpoint.pt` (atomic; with the replay buffer unless
 `train.checkpoint_replay=false`) and eval videos when `train.video=true`. `resume=true`
-continues a killed run from its checkpoint.
+continues a killed run from its checkpoint. `metadata.json` says what the run is (command,
+commit, plan and where it came from, machine) and how far it got (episodes, env steps, hours).
+
+The run is built in the order it runs: the task → its plan (the reference plan, or the
+Planning module's from the task's description and labels) → `PSLEnv(task, plan)` → the agent.
 """
 
 from __future__ import annotations
 
+import copy
 import csv
+import json
 import math
 import os
+import platform
 import random
+import subprocess
+import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -24,12 +33,15 @@ from typing import Any
 import hydra
 import numpy as np
 import torch
+from hydra.experimental.callback import Callback
 from omegaconf import DictConfig, OmegaConf
 from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
-from psl_ms.agents import FrameStack, make_agent, make_replay
-from psl_ms.env import PSLEnv
+from psl_ms.agents import FrameStack, check_agent_config, make_agent, make_replay
+from psl_ms.env import E2EEnv, PSLEnv
+from psl_ms.tasks import resolve
+from psl_ms.tasks.names import registered
 
 STATE_AGENT = {"encoder": "mlp", "aug_pad": 0, "frame_stack": 1}
 """What `obs=state` changes in a pixel agent config (see conf/agent/drqv2_state.yaml)."""
@@ -40,36 +52,65 @@ class NonFiniteLoss(RuntimeError):
 
 
 def agent_config(cfg: DictConfig) -> dict[str, Any]:
+    """The agent's settings, type-checked with each key named (before anything is built)."""
     agent = OmegaConf.to_container(cfg.agent, resolve=True)
     if cfg.obs == "state":
         agent.update(STATE_AGENT)
-    return agent
+    return check_agent_config(agent)
 
 
-def make_plan(cfg: DictConfig, env: PSLEnv) -> list[tuple[str, str]]:
-    """The stage list: the task's reference plan, or the Planning module's over its labels."""
+Plan = list[tuple[str, str]]
+
+
+def make_plan(cfg: DictConfig, env_id: str) -> tuple[Plan, str]:
+    """The stage list and where it came from: the task's reference plan, or the Planning
+    module's from the task's description and labels (read off its class: no env is built)."""
+    task = registered()[env_id]
     if cfg.plan == "reference":
-        return env.task.reference_plan
+        return [tuple(s) for s in task.reference_plan], "the task's reference plan"
     if cfg.plan != "llm":
         raise ValueError(f"plan must be reference or llm, got {cfg.plan!r}")
     from psl_ms.planning import make_planner
 
-    result = make_planner(cfg.planner).plan(env.task.description, sorted(env.task.vocabulary),
-                                            task=env.env_id)
-    return [(s.region, s.condition) for s in result.steps]
+    result = make_planner(cfg.planner).plan(task.description, sorted(task.labels), task=env_id)
+    source = f"planner {result.backend}" + (f" ({result.model})" if result.model else "")
+    return [(s.region, s.condition) for s in result.steps], source + (
+        ", cached" if result.cached else "")
 
 
-def make_env(cfg: DictConfig, plan=None, record_dir: str | None = None) -> PSLEnv:
+def make_env(cfg: DictConfig, plan: Plan | None = None,
+             record_dir: str | None = None) -> PSLEnv | E2EEnv:
+    """PSL's env over the task with this plan, or E2E's (`method=e2e`: no plan)."""
+    common = dict(num_envs=cfg.num_envs, obs=cfg.obs, image_size=cfg.image_size,
+                  global_size=cfg.global_size, reward_mode=cfg.reward_mode,
+                  sim_backend=cfg.sim_backend, record_dir=record_dir)
+    if cfg.method == "e2e":
+        return E2EEnv(cfg.env, horizon=cfg.e2e_horizon, **common)
+    if cfg.method != "psl":
+        raise ValueError(f"method must be psl or e2e, got {cfg.method!r}")
     sequencer = OmegaConf.to_container(cfg.sequencer, resolve=True)
     conditions = sequencer.pop("conditions", {})
-    conditions.pop("source", None)  # the top-level `conditions` switch decides
-    return PSLEnv(cfg.env, plan=plan, num_envs=cfg.num_envs, obs=cfg.obs, method=cfg.method,
-                  stage_horizon=cfg.stage_horizon, termination=cfg.termination,
-                  conditions=cfg.conditions, image_size=cfg.image_size,
-                  global_size=cfg.global_size, sequencer=sequencer, condition_cfg=conditions,
-                  reward_mode=cfg.reward_mode,
-                  sim_backend=cfg.sim_backend, e2e_horizon=cfg.e2e_horizon,
-                  record_dir=record_dir)
+    return PSLEnv(cfg.env, plan=plan, stage_horizon=cfg.stage_horizon,
+                  termination=cfg.termination, conditions=cfg.conditions,
+                  sequencer=sequencer, condition_cfg=conditions, **common)
+
+
+class CheckTask(Callback):
+    """Hydra callback: an unknown `env=` ends the run with one line naming the registered
+    tasks, before Hydra makes a run folder."""
+
+    def on_run_start(self, config: DictConfig, **kwargs) -> None:
+        self._check(config)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        self._check(config)
+
+    @staticmethod
+    def _check(config: DictConfig) -> None:
+        try:
+            resolve(str(config.env))
+        except ValueError as error:
+            raise SystemExit(f"psl_ms.train: {error}") from None
 
 
 def seed_everything(seed: int) -> None:
@@ -83,6 +124,31 @@ def save_atomic(obj: Any, path: Path) -> None:
     tmp = path.with_suffix(path.suffix + ".tmp")
     torch.save(obj, tmp)
     os.replace(tmp, path)
+
+
+class Pace:
+    """Seconds per episode over the last `window` episodes, counted afresh once updates begin
+    (they cost several times what acting does), for an ETA that holds."""
+
+    def __init__(self, window: int = 50):
+        self.ends: deque[float] = deque(maxlen=window)
+        self._updating = False
+
+    def updating(self) -> None:
+        """Updates ran this step: from the first, only episodes with updates count."""
+        if not self._updating:
+            self._updating = True
+            self.ends.clear()
+
+    def episode(self) -> None:
+        self.ends.append(time.perf_counter())
+
+    def eta(self, episodes_left: int) -> str:
+        if len(self.ends) < 2:
+            return "?"
+        per_episode = (self.ends[-1] - self.ends[0]) / (len(self.ends) - 1)
+        seconds = per_episode * episodes_left
+        return f"{seconds / 3600:.1f}h" if seconds >= 3600 else f"{seconds / 60:.0f}min"
 
 
 class CSVLog:
@@ -103,15 +169,23 @@ class Workspace:
 
     def __init__(self, cfg: DictConfig):
         self.cfg = cfg
+        self.env_id = resolve(cfg.env)
+        agent_cfg = agent_config(cfg)  # bad settings fail here, before anything is built
         self.out = Path(cfg.out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         if cfg.train.torch_threads:
             torch.set_num_threads(cfg.train.torch_threads)
         seed_everything(cfg.seed)
-        self.env = make_env(cfg)
-        self.plan = make_plan(cfg, self.env) if cfg.method == "psl" else []
-        self.env.plan = self.plan or self.env.plan
-        agent_cfg = agent_config(cfg)
+        self.ckpt = self.out / "checkpoint.pt"
+        state = (torch.load(self.ckpt, map_location="cpu", weights_only=False)
+                 if cfg.resume and self.ckpt.exists() else None)
+        if cfg.method == "psl":  # a resumed run keeps the plan it was trained with
+            self.plan, self.plan_source = ((state["plan"], state.get("plan_source", "checkpoint"))
+                                           if state else make_plan(cfg, self.env_id))
+            tqdm.write(f"{self.env_id}: plan {self.plan} ({self.plan_source})")
+        else:
+            self.plan, self.plan_source = [], "none (E2E)"
+        self.env = make_env(cfg, self.plan)
         action_shape = self.env.action_space.shape
         self.agent = make_agent(agent_cfg, self.env.frame_shape, action_shape)
         self.replay = make_replay(agent_cfg, self.env.frame_shape, action_shape, cfg.num_envs)
@@ -119,14 +193,50 @@ class Workspace:
         self.batch_size = agent_cfg["batch_size"]
         self.step = 0  # env steps, summed over envs (DrQ-v2's frame counter at action repeat 1)
         self.episode = 0
+        self.wall_time = 0.0  # seconds of training, summed over legs
+        self._started = time.perf_counter()
         self.recent_success: deque[float] = deque(maxlen=20)
-        self.ckpt = self.out / "checkpoint.pt"
-        if cfg.resume and self.ckpt.exists():
-            self.load()
+        if state is not None:
+            self.load(state)
+        if cfg.obs != "state" and not torch.cuda.is_available():
+            tqdm.write(self._cpu_cost())
         self.writer = SummaryWriter(str(self.out / "tb"))
         self.train_log = CSVLog(self.out / "train.csv")
         self.eval_log = CSVLog(self.out / "eval.csv")
         OmegaConf.save(cfg, self.out / "config.yaml")
+
+    def _cpu_cost(self, steps: int = 3, updates: int = 2) -> str:
+        """What this pixel run costs on this machine, measured now: a few env steps, and a few
+        updates of a copy of the agent on a random batch (its RNG restored: the run's numerics
+        are untouched), then the CPU-sized alternative."""
+        env, agent = self.env, self.agent
+        env.reset(seed=0)  # train() reseeds
+        zero = torch.zeros((self.cfg.num_envs, *env.action_space.shape))
+        env.step(zero)  # the first render and step warm up
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            env.step(zero)
+        step_s = (time.perf_counter() - t0) / steps
+        with torch.random.fork_rng():
+            probe = copy.deepcopy(agent)
+            frame = self.env.frame_shape
+            shape = (self.batch_size, frame[0] * self.frame_stack, *frame[1:])
+            obs = torch.randint(0, 256, shape, dtype=torch.uint8)
+            batch = (obs, torch.zeros(self.batch_size, *env.action_space.shape),
+                     torch.zeros(self.batch_size), torch.ones(self.batch_size), obs)
+            probe.update(batch, 0)  # the first update allocates
+            t0 = time.perf_counter()
+            for _ in range(updates):
+                probe.update(batch, 0)
+            update_s = (time.perf_counter() - t0) / updates
+        per_step = step_s + update_s / agent.update_every_steps
+        hours = (self.cfg.train.episodes - self.episode) * env.horizon * per_step / 3600
+        return (f"no GPU: measured here, an env step takes {step_s * 1e3:.0f} ms and an update "
+                f"{update_s * 1e3:.0f} ms (one every {agent.update_every_steps} steps), so the "
+                f"{self.cfg.train.episodes - self.episode} episodes left take up to "
+                + (f"{hours / 24:.1f} days" if hours >= 48 else f"{hours:.1f} hours")
+                + ". Sized for this CPU: obs=state train.torch_threads=1 (privileged state; "
+                "BENCHMARKS.md)")
 
     # ----------------------------------------------------------------- train
     def train(self) -> dict[str, float]:
@@ -139,8 +249,13 @@ class Workspace:
         self.replay.start(obs)
         ret = torch.zeros(n, device=self.env.device)
         last_eval = {}
+        # tqdm's own ETA averages over the whole run: before updates begin it is several times
+        # too short. `Pace` measures the recent episodes, and only those with updates once
+        # they have begun.
         bar = tqdm(total=cfg.train.episodes, initial=self.episode, unit="ep", dynamic_ncols=True,
-                   desc=f"{self.env.env_id} {cfg.method}")
+                   desc=f"{self.env.env_id} {cfg.method}",
+                   bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]")
+        pace = Pace()
         start, start_step = time.perf_counter(), self.step
         metrics: dict[str, float] = {}
         while self.episode < cfg.train.episodes:
@@ -157,6 +272,7 @@ class Workspace:
                 for s in range(self.step - n + 1, self.step + 1):
                     metrics = self.agent.update(self.replay, s) or metrics
                 self._check_finite(metrics)
+                pace.updating()
             if self.step % cfg.train.log_every < n and metrics:
                 self._log_train(metrics, info)
             done = (terminated | truncated).to(ret.device)
@@ -166,6 +282,7 @@ class Workspace:
                     self.recent_success.append(float(info["success"][i]))
                     self.writer.add_scalar("train/episode_return", float(ret[i]), self.episode)
                     self.episode += 1
+                    pace.episode()
                     bar.update(1)
                 ret[idx] = 0
                 obs, _ = self.env.reset(seed=self.episode + cfg.seed * 100_000,
@@ -174,7 +291,8 @@ class Workspace:
                 stacked = stack.reset(obs[idx], env_ids=idx) if n > 1 else stack.reset(obs)
                 rate = (self.step - start_step) / (time.perf_counter() - start)
                 bar.set_postfix(steps=self.step, sps=f"{rate:.1f}",
-                                success=f"{np.mean(self.recent_success):.2f}")
+                                success=f"{np.mean(self.recent_success):.2f}",
+                                eta=pace.eta(cfg.train.episodes - self.episode))
                 if self.episode % cfg.train.eval_every < len(idx):
                     last_eval = self.evaluate()
                 if self.episode % cfg.train.checkpoint_every < len(idx):
@@ -249,7 +367,7 @@ class Workspace:
         tqdm.write(f"eval @ {self.episode} episodes: success {result['success_rate']:.2f}")
         return result
 
-    def _eval_env(self, record: str | None) -> PSLEnv:
+    def _eval_env(self, record: str | None) -> PSLEnv | E2EEnv:
         cfg = OmegaConf.merge(self.cfg, {"num_envs": 1})
         if record:
             return make_env(cfg, self.plan, record_dir=record)
@@ -259,24 +377,64 @@ class Workspace:
 
     # ----------------------------------------------------------- checkpoints
     def save(self) -> None:
+        wall_time = self.wall_time + time.perf_counter() - self._started
         state = {"agent": self.agent.state_dict(), "step": self.step, "episode": self.episode,
-                 "plan": self.plan, "config": OmegaConf.to_container(self.cfg, resolve=True),
+                 "plan": self.plan, "plan_source": self.plan_source, "wall_time": wall_time,
+                 "config": OmegaConf.to_container(self.cfg, resolve=True),
                  "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state(),
                          "python": random.getstate()}}
         if self.cfg.train.checkpoint_replay:
             state["replay"] = self.replay.state_dict()
         save_atomic(state, self.ckpt)
+        self._write_metadata(wall_time)
 
-    def load(self) -> None:
-        state = torch.load(self.ckpt, map_location="cpu", weights_only=False)
+    def _write_metadata(self, wall_time: float) -> None:
+        """metadata.json: what this run is and how far it got, small enough to commit."""
+        meta = {"env_id": self.env_id, "method": self.cfg.method, "obs": self.cfg.obs,
+                "seed": self.cfg.seed, "plan": [list(s) for s in self.plan],
+                "plan_source": self.plan_source, "episodes": self.episode,
+                "env_steps": self.step, "wall_time_h": round(wall_time / 3600, 3),
+                "command": " ".join(["python -m psl_ms.train", *sys.argv[1:]]),
+                "commit": _commit(), "machine": {
+                    "cpu": _cpu_model(), "cores": os.cpu_count(),
+                    "torch_threads": torch.get_num_threads(),
+                    "gpu": torch.cuda.get_device_name() if torch.cuda.is_available() else None}}
+        tmp = self.out / "metadata.json.tmp"
+        tmp.write_text(json.dumps(meta, indent=1) + "\n")
+        os.replace(tmp, self.out / "metadata.json")
+
+    def load(self, state: dict[str, Any]) -> None:
         self.agent.load_state_dict(state["agent"])
         self.step, self.episode = state["step"], state["episode"]
+        self.wall_time = float(state.get("wall_time", 0.0))
         if "replay" in state:
             self.replay.load_state_dict(state["replay"])
         torch.set_rng_state(state["rng"]["torch"])
         np.random.set_state(state["rng"]["numpy"])
         random.setstate(state["rng"]["python"])
         tqdm.write(f"resumed {self.ckpt} at episode {self.episode}, step {self.step}")
+
+
+def _cpu_model() -> str:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return platform.processor() or platform.machine()
+    return next((line.split(":", 1)[1].strip() for line in text.splitlines()
+                 if line.startswith("model name")), platform.machine())
+
+
+def _commit() -> str | None:
+    """The source's git commit (with `+` if its tree has changes), where it is a checkout."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--", "psl_ms",
+                                "tasks", "agents"], capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return head + ("+" if dirty.strip() else "")
 
 
 @hydra.main(config_path="conf", config_name="train", version_base="1.3")

@@ -9,9 +9,19 @@ registered, this project's task scenes (`--tasks`). Every query's start and goal
 exact model (FCL on the simulator's hulls, with `--clearance`). Each successful path is then run
 in the simulator through `pd_joint_pos`, counting contacts of the arm with any other actor.
 
+Held-object queries (`--held-tasks`, `--held-queries`): on a PSL task, grasp the first item of
+the reference plan (teleport to the grasp, then SayCan's primitives: lower, close, lift), then
+move it to the place target twice from the same state (a fresh, identical episode each): by the
+teleport (the object set with the hand) and by the Seq module's planned mover (AIT* on the
+camera cloud with the object's points in the hand, run through `pd_joint_pos`). Compared: the
+held object's pose after the move against the teleport's, how it moved in the hand during the
+path, whether it is still grasped, and, after SayCan's place (lower, open, lift), whether it
+ended in its target and how far from where the teleport's place left it.
+
     python scripts/bench_sequencer.py                 # 20 wall scenes x 5 queries + task scenes
     python scripts/bench_sequencer.py --scenes 4 --queries 3 --no-exec   # quick look
     python scripts/bench_sequencer.py --cloud camera  # against the cameras' partial cloud
+    python scripts/bench_sequencer.py --scenes 0 --tasks none --held-queries 5   # carry only
 
 Ends with one JSON line of the figures.
 """
@@ -20,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import time
 
@@ -37,9 +48,9 @@ from scipy.spatial import ConvexHull  # noqa: E402
 
 from psl_ms.sequencing.motion.config import MotionConfig  # noqa: E402
 from psl_ms.sequencing.motion.execute import base_pose, execute_path  # noqa: E402
-from psl_ms.sequencing.motion.ik import top_down_pose  # noqa: E402
 from psl_ms.sequencing.motion.mover import Mover  # noqa: E402
 from psl_ms.sequencing.motion.planner import parameterize  # noqa: E402
+from psl_ms.sequencing.motion.poses import top_down_pose  # noqa: E402
 from psl_ms.sequencing.motion.simcloud import sim_scene_points  # noqa: E402
 from psl_ms.sequencing.perception import Perceiver, capture_cameras  # noqa: E402
 from psl_ms.tasks.base import PSLTaskEnv  # noqa: E402
@@ -207,6 +218,111 @@ def exact_path_ok(mover: Mover, path: np.ndarray, stride: int = 3) -> bool:
     return ok
 
 
+def _angle_deg(q_a: torch.Tensor, q_b: torch.Tensor) -> float:
+    """Angle (deg) between two wxyz rotations."""
+    dot = float((q_a * q_b).sum().abs().clamp(max=1.0))
+    return math.degrees(2 * math.acos(dot))
+
+
+def _tilt_deg(q: torch.Tensor) -> float:
+    """Angle (deg) between an object's z axis and the world's."""
+    w, x, y, z = q.tolist()
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (x * x + y * y)))))
+
+
+def held_query(baseline, sequencers: dict, seed: int) -> dict:
+    """One held-object query: the same grasp, then the place move by each sequencer (fresh,
+    identical episodes), then SayCan's place primitive."""
+    task = baseline.task
+    (item, _), (region, _) = task.reference_plan[:2]
+    obj = task.vocabulary[item][0]
+    env0 = torch.tensor([0])
+    row: dict = dict(env=task.spec_id(), seed=seed, item=item, region=region)
+    poses = {}
+    for name, seq in sequencers.items():
+        baseline.env.reset(seed=seed)
+        baseline.gripper, baseline.steps = 1.0, 0
+        baseline.sequencer.move_to(item, "grasp", env0)  # the teleport's grasp, both
+        baseline.lower_until_blocked()
+        baseline.grip(-1.0)
+        baseline.raise_tcp()
+        before = task.agent.tcp_pose.inv() * obj.pose
+        grasped = bool(task.agent.is_grasping(obj)[0])
+        start_obj = obj.pose.raw_pose[0].clone()
+        out = seq.move_to(region, "place", env0, held=item)
+        after = task.agent.tcp_pose.inv() * obj.pose
+        plan = out.plans[0] if out.plans else None
+        poses[name] = dict(obj=obj.pose.raw_pose[0].clone(), tcp=task.agent.tcp_pose.p[0].clone(),
+                           start=start_obj)
+        row.update({f"{name}_grasped_before": grasped,
+                    f"{name}_reached": bool(out.reached[0]),
+                    f"{name}_failure": out.reason[0] or None,
+                    f"{name}_grasped_after": bool(task.agent.is_grasping(obj)[0]),
+                    f"{name}_slip_m": float((after.p - before.p).norm()),
+                    f"{name}_turn_in_hand_deg": _angle_deg(after.q[0], before.q[0]),
+                    f"{name}_tilt_deg": _tilt_deg(obj.pose.q[0]),
+                    f"{name}_s": out.seconds})
+        if plan is not None:
+            row.update({f"{name}_exec_steps": plan.steps,
+                        f"{name}_contacts": int(sum(plan.contacts.values())),
+                        f"{name}_fallback": plan.fallback})
+        baseline.lower_until_blocked()
+        baseline.grip(1.0)
+        baseline.raise_tcp()
+        poses[name]["placed"] = obj.pose.p[0].clone()
+        row[f"{name}_placed"] = bool(task.evaluate()["success"][0])
+    tele, plan = poses["teleport"], poses["plan"]
+    row.update(start_diff_m=float((tele["start"][:3] - plan["start"][:3]).norm()),
+               tcp_error_m=float((plan["tcp"] - tele["tcp"]).norm()),
+               held_error_m=float((plan["obj"][:3] - tele["obj"][:3]).norm()),
+               held_turn_error_deg=_angle_deg(plan["obj"][3:], tele["obj"][3:]),
+               placed_error_m=float((plan["placed"] - tele["placed"]).norm()))
+    return row
+
+
+def held_summary(rows: list[dict]) -> dict:
+    def med(key):
+        return float(np.median([r[key] for r in rows])) if rows else None
+
+    def top(key):
+        return float(np.max([r[key] for r in rows])) if rows else None
+
+    return dict(queries=len(rows), envs=sorted({r["env"] for r in rows}),
+                plan_reached=int(sum(r["plan_reached"] for r in rows)),
+                plan_grasped_after=int(sum(r["plan_grasped_after"] for r in rows)),
+                teleport_grasped_after=int(sum(r["teleport_grasped_after"] for r in rows)),
+                plan_placed=int(sum(r["plan_placed"] for r in rows)),
+                teleport_placed=int(sum(r["teleport_placed"] for r in rows)),
+                median_held_error_m=med("held_error_m"), max_held_error_m=top("held_error_m"),
+                max_held_turn_error_deg=top("held_turn_error_deg"),
+                median_tcp_error_m=med("tcp_error_m"),
+                max_plan_slip_m=top("plan_slip_m"),
+                max_plan_turn_in_hand_deg=top("plan_turn_in_hand_deg"),
+                median_placed_error_m=med("placed_error_m"),
+                max_placed_error_m=top("placed_error_m"),
+                max_start_diff_m=top("start_diff_m"))
+
+
+def run_held_queries(tasks: list[str], count: int, seed: int, planning_time: float) -> list:
+    """`count` held-object queries on each of `tasks` (seeds `seed`, `seed + 1`, …)."""
+    from psl_ms.saycan import SayCan
+    from psl_ms.sequencing.sequencer import Sequencer
+
+    rows = []
+    for env_id in tasks:
+        cfg = {"estimates": "sim", "motion": {"mode": "teleport", "planning_time": planning_time}}
+        baseline = SayCan(env_id.removesuffix("-v1"), cfg)
+        planned = Sequencer(baseline.task, {**cfg, "motion": {**cfg["motion"], "mode": "plan"}})
+        for k in range(count):
+            row = held_query(baseline, {"teleport": baseline.sequencer, "plan": planned},
+                             seed + k)
+            rows.append(row)
+            print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v)
+                              for k, v in row.items()}), flush=True)
+        baseline.close()
+    return rows
+
+
 def summary(times, success, extra) -> dict:
     t = np.array(times)
     return dict(success_rate=float(np.mean(success)) if success else 0.0,
@@ -232,19 +348,25 @@ def main() -> None:
     ap.add_argument("--no-exec", action="store_true", help="skip execution in the simulator")
     ap.add_argument("--no-mplib", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--held-tasks", default="PickPlaceCan-v1",
+                    help="PSL tasks for held-object queries (none: skip)")
+    ap.add_argument("--held-queries", type=int, default=3, help="held-object queries per task")
+    ap.add_argument("--held-seed", type=int, default=1000, help="episode seed of the first")
     args = ap.parse_args()
     torch.set_num_threads(1)
 
     cfg = MotionConfig()
     budget = args.planning_time or cfg.planning_time
     cfg.planning_time = budget
-    envs = [("PSLBenchWalls-v1", args.scenes)]
+    envs = [("PSLBenchWalls-v1", args.scenes)] if args.scenes else []
+    held_tasks = []
     try:
         from mani_skill.utils.registration import REGISTERED_ENVS
 
         import psl_ms.tasks  # noqa: F401  (registers the project's tasks)
 
         envs += [(t, args.task_scenes) for t in args.tasks.split(",") if t in REGISTERED_ENVS]
+        held_tasks = [t for t in args.held_tasks.split(",") if t in REGISTERED_ENVS]
     except ImportError:
         pass
 
@@ -334,24 +456,29 @@ def main() -> None:
         extra["median_with_scene_s"] = float(np.median(with_scene)) if with_scene else None
         return summary([r[f"{name}_s"] for r in done], [r[f"{name}_ok"] for r in done], extra)
 
+    held_rows = (run_held_queries(held_tasks, args.held_queries, args.held_seed, budget)
+                 if args.held_queries > 0 else [])
+
     ours = side("ours")
     checks = sum(r["ours_checks"] for r in rows)
     check_s = sum(r["ours_check_s"] for r in rows)
     dense = sum(r["ours_dense"] for r in rows)
     ours.update(checks_per_s=checks / check_s if check_s else None,
                 dense_equivalent_checks_per_s=dense / check_s if check_s else None,
-                scene_build_median_s=float(np.median(scene_times)),
+                scene_build_median_s=float(np.median(scene_times)) if scene_times else None,
                 fallbacks={k: sum(r["ours_fallback"] == k for r in rows)
                            for k in {r["ours_fallback"] for r in rows if r["ours_fallback"]}},
                 failures={k: sum(r["ours_failure"] == k for r in rows)
                           for k in {r["ours_failure"] for r in rows if r["ours_failure"]}})
     result = dict(bench="sequencer", cloud=args.cloud, queries=len(rows), planning_time_s=budget,
                   envs=[e for e, _ in envs], cpus=os.cpu_count(),
-                  load_average_start=load_start, load_average_end=os.getloadavg()[0], ours=ours)
+                  load_average_start=load_start, load_average_end=os.getloadavg()[0], ours=ours,
+                  held=held_summary(held_rows))
     if not args.no_mplib:
         peer_side = side("mplib")
         peer_side.update(checks_per_s=None,
-                         scene_build_median_s=float(np.median(peer_scene_times)))
+                         scene_build_median_s=float(np.median(peer_scene_times))
+                         if peer_scene_times else None)
         result["mplib"] = peer_side
         if ours["median_s"] and peer_side["median_s"]:
             result["speedup_median"] = peer_side["median_s"] / ours["median_s"]

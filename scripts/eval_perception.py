@@ -32,13 +32,11 @@ import json
 import statistics
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import torch
-from omegaconf import OmegaConf
 
 import psl_ms  # noqa: F401  (registers the tasks)
 from psl_ms.sequencing.conditions import (
@@ -46,13 +44,10 @@ from psl_ms.sequencing.conditions import (
     Stage,
     StageConditions,
     TruthSnapshot,
-    task_stage_params,
 )
 from psl_ms.sequencing.perception import Perceiver, Scene, capture_cameras
 from psl_ms.tasks import resolve
 from psl_ms.tasks.names import registered_ids, spec
-
-CONF = Path(__file__).resolve().parents[1] / "psl_ms" / "conf"
 
 
 def shape_corners(shape: Any) -> np.ndarray:
@@ -171,13 +166,12 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
 
     env = gym.make(env_id, obs_mode="state", control_mode="pd_ee_pose", sim_backend="physx_cpu",
                    render_backend="cpu", max_episode_steps=10_000)
-    if env_id not in Oracle.registry:
+    task = env.unwrapped
+    if task.oracle is None:
         env.close()
         return None
-    task = env.unwrapped
     checker = StageConditions(overrides)
-    stage_params = task_stage_params(OmegaConf.to_container(OmegaConf.load(
-        CONF / "sequencer" / "default.yaml")).get("stage_params"), env_id)
+    stage_params = task.condition_params()
     counts: dict[str, dict[str, int]] = {}
     events: dict[str, dict[str, Any]] = {}
     state: dict[str, Any] = {}
@@ -209,7 +203,7 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
             return
         label, name = plan[k]
         held = next((lab for lab, c in reversed(plan[:k]) if c == "grasp"), None)
-        # The task's thresholds from the config (`sequencer.stage_params`), as PSLEnv uses.
+        # The task's own thresholds (`condition_params()`), as PSLEnv uses.
         stage = Stage(label, held=held if name == "place" else None,
                       params=stage_params.get(name, {}))
         state["step"] += 1

@@ -5,15 +5,19 @@
   workspace, since the paper uses two views to avoid occlusion, plus the human render camera;
 - a vocabulary from the text labels the paper's plans use to the actors/links they name, so a
   planner can reject hallucinated regions and a segmenter can pick the right ids;
-- the task's description and reference plan (the paper's Appendix F, from `names.py`);
+- what anyone needs to know about the task, as class attributes of the task itself: its paper
+  name and other names, description and reference plan (the paper's Appendix F), its labels,
+  how its objects are approached (grasp and place heights, grasp part), the thresholds that
+  say when one of its stages is done (derived from its own geometry) and its scripted oracle;
 - privileged truth (object poses, grasp state) for oracle scripts and simulator-truth checks.
 
-Nothing here knows about PSL itself: these are ordinary ManiSkill tasks.
+A new task is one file: a subclass that sets these and `@register`s itself. Nothing here knows
+about PSL itself: these are ordinary ManiSkill tasks.
 """
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 import sapien
@@ -26,9 +30,8 @@ from mani_skill.utils.scene_builder.table import TableSceneBuilder
 from mani_skill.utils.structs import Actor, Link
 from mani_skill.utils.structs.pose import Pose
 
-from .names import TaskSpec, spec
-
 Entity = Actor | Link
+Plan = tuple[tuple[str, str], ...]
 
 
 class PSLTaskEnv(BaseEnv):
@@ -36,6 +39,35 @@ class PSLTaskEnv(BaseEnv):
 
     SUPPORTED_ROBOTS: ClassVar[list[str]] = ["panda_wristcam", "panda"]
     agent: Panda
+
+    # ------------------------------------------------ what the task is (the paper's Appendix F)
+    paper_name: ClassVar[str]
+    """The paper's name (`RS-NutAssembly`); with the registry id, its short form and `aliases`,
+    what `env=` accepts."""
+    aliases: ClassVar[tuple[str, ...]] = ()
+    suite: ClassVar[str] = ""
+    description: ClassVar[str]
+    """The paper's task description, the Planning module's input."""
+    reference_plan: ClassVar[Plan]
+    """The paper's GPT-4 plan: (region, condition) stages."""
+    labels: ClassVar[tuple[str, ...]]
+    """Text labels of the scene: what a plan may name (its regions plus other scene objects);
+    `_load_objects` must build an entity for each."""
+    paper_reply: ClassVar[str | None] = None
+    """GPT-4's reply as the paper's Appendix F typesets it (curly, sometimes mismatched quotes):
+    the planner's `paper` backend replays it through the parser."""
+
+    # ------------------------------------------------ how its objects are approached
+    grasp_offset: ClassVar[float] = 0.03
+    """Height (m) of a top-down TCP above the point where a grasp closes, to start from."""
+    place_offset: ClassVar[float] = 0.125
+    """Height (m) of the TCP above a place target (the official PSL code's 0.125)."""
+    grasp_part: ClassVar[str] = "centre"
+    """Where a grasp closes: `centre` (over the object) or `handle` (the narrow end of its
+    points; see `grasp_site` for the privileged one)."""
+    oracle: ClassVar[type | None] = None
+    """The privileged scripted solution (a `tasks.oracle.Oracle` subclass) proving the task
+    solvable."""
 
     # Where the global cameras look from; both aim at the workspace centre. Left/right are seen
     # from the robot. Subclasses move them when their workspace differs.
@@ -61,22 +93,16 @@ class PSLTaskEnv(BaseEnv):
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
     # ---------------------------------------------------------------- metadata
-    @property
-    def task_spec(self) -> TaskSpec:
-        return spec(self.spec_id())
-
     @classmethod
     def spec_id(cls) -> str:
-        """The registry id this class was registered under (looked up in the name table)."""
+        """The registry id this class was registered under."""
         return cls._registered_id  # set by `register`
 
-    @property
-    def description(self) -> str:
-        return self.task_spec.description
-
-    @property
-    def reference_plan(self) -> list[tuple[str, str]]:
-        return list(self.task_spec.plan)
+    def condition_params(self) -> dict[str, dict[str, Any]]:
+        """Thresholds of this task's stage conditions ({condition: params}, e.g. a bin
+        compartment's extent for `place`) over the generic defaults, derived from the task's
+        geometry; none by default."""
+        return {}
 
     @property
     def vocabulary(self) -> dict[str, list[Entity]]:
@@ -135,7 +161,7 @@ class PSLTaskEnv(BaseEnv):
         self.table_scene = TableSceneBuilder(self, robot_init_qpos_noise=self.robot_init_qpos_noise)
         self.table_scene.build()
         self._vocabulary = self._load_objects()
-        missing = set(self.task_spec.labels) - set(self._vocabulary)
+        missing = set(self.labels) - set(self._vocabulary)
         assert not missing, f"{type(self).__name__} builds no entity for labels {missing}"
 
     def _load_objects(self) -> dict[str, list[Entity]]:
@@ -165,10 +191,19 @@ class PSLTaskEnv(BaseEnv):
 
 
 def register(env_id: str, max_episode_steps: int):
-    """`register_env` that also records the id on the class for the name table lookup."""
+    """`register_env` that also records the id on the class, for `tasks.names.resolve`; the
+    class must say what it is (`paper_name`, `description`, `reference_plan`, `labels`)."""
     from mani_skill.utils.registration import register_env
 
     def wrap(cls):
+        missing = [a for a in ("paper_name", "description", "reference_plan", "labels")
+                   if not hasattr(cls, a)]
+        if missing:
+            raise TypeError(f"{cls.__name__} must set {', '.join(missing)}")
+        unknown = {region for region, _ in cls.reference_plan} - set(cls.labels)
+        if unknown:
+            raise TypeError(f"{cls.__name__}'s reference plan names {sorted(unknown)}, "
+                            f"which are not among its labels")
         cls._registered_id = env_id
         return register_env(env_id, max_episode_steps=max_episode_steps)(cls)
 

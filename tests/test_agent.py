@@ -1,6 +1,7 @@
 """DrQ-v2 agent: schedule, augmentation, noise, acting and updates on tiny shapes."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -197,3 +198,61 @@ def test_config_builds_matching_agent_and_replay_and_state_round_trip():
     copy.load_state_dict(agent.state_dict())
     obs = torch.randn(3, 10)
     assert torch.equal(copy.act(obs, 0, True), agent.act(obs, 0, True))
+
+
+@pytest.mark.parametrize("key, value, expected", [
+    ("lr", "abc", "agent.lr must be a float, got 'abc'"),
+    ("lr", True, "agent.lr must be a float"),
+    ("lr", -1e-4, "agent.lr must be > 0"),
+    ("batch_size", 256.5, "agent.batch_size must be an int"),
+    ("batch_size", "256", "agent.batch_size must be an int, got '256' (str)"),
+    ("channels_last", "yes", "agent.channels_last must be a bool"),
+    ("channels_last", 1, "agent.channels_last must be a bool"),
+    ("stddev_schedule", "cosine(1,0,10)", "agent.stddev_schedule must be a number"),
+    ("stddev_schedule", "linear(1,0.1,0)", "agent.stddev_schedule must be a number"),
+    ("stddev_schedule", [1, 2], "agent.stddev_schedule must be a str or float"),
+    ("encoder", "resnet", "agent.encoder must be 'conv' or 'mlp'"),
+    ("device", 3, "agent.device must be a str or device"),
+    ("nstep", 1.5, "agent.nstep must be an int"),
+    ("discount", 1.5, "agent.discount must be in [0, 1]"),
+    ("discount", "0.99", "agent.discount must be a float"),
+    ("replay_capacity", None, "agent.replay_capacity must be an int"),
+    ("name", 3, "agent.name must be a str"),
+])
+def test_agent_settings_are_type_checked_with_the_key_named(key, value, expected):
+    """A bad value fails up front with the key, what it must be and the value: not inside
+    torch's Adam after the env is built (``agent.lr=abc`` gave ``TypeError: '<=' ...``)."""
+    from psl_ms.agents import check_agent_config
+
+    cfg = dict(encoder="mlp", device="cpu", frame_stack=1, nstep=3, discount=0.99,
+               replay_capacity=100, **TINY)
+    with pytest.raises(ValueError) as err:
+        check_agent_config({**cfg, key: value})
+    assert str(err.value).startswith(expected), str(err.value)
+    with pytest.raises(ValueError, match=f"agent.{key} must"):
+        make_agent({**cfg, key: value}, (5,), (2,))
+
+
+def test_agent_check_accepts_the_shipped_configs_and_ints_for_floats():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from psl_ms.agents import check_agent_config
+
+    conf = Path(__file__).resolve().parents[1] / "psl_ms" / "conf" / "agent"
+    for name in ("drqv2", "drqv2_state"):
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            composed = compose(name, overrides=["lr=1", "discount=1"])
+            bad = compose(name, overrides=["lr=abc"])
+        checked = check_agent_config(OmegaConf.to_container(composed))
+        assert checked["lr"] == 1 and checked["name"] == name
+        assert check_agent_config(composed) == checked  # a DictConfig as the trainer has it
+        with pytest.raises(ValueError, match=r"agent.lr must be a float, got 'abc' \(str\)"):
+            check_agent_config(bad)
+    assert check_agent_config({"stddev_schedule": 0.2,
+                               "device": "auto"})["stddev_schedule"] == 0.2
+    # torch threads are the CLI's (train.torch_threads), not an agent setting
+    with pytest.raises(ValueError, match="unknown agent settings"):
+        check_agent_config({"torch_threads": 1})
+    with pytest.raises(ValueError, match="replay_capacity is required"):
+        make_replay(dict(encoder="mlp", device="cpu"), (5,), (2,))

@@ -11,11 +11,14 @@ import pytest
 
 from psl_ms.sequencing.motion.collision import CollisionChecker
 from psl_ms.sequencing.motion.config import MotionConfig
-from psl_ms.sequencing.motion.ik import REST_QPOS, PandaIK, top_down_pose
+from psl_ms.sequencing.motion.ik import REST_QPOS, PandaIK
 from psl_ms.sequencing.motion.mover import Mover
 from psl_ms.sequencing.motion.planner import JointPlanner, parameterize
+from psl_ms.sequencing.motion.poses import top_down_pose, top_down_quaternion
 from psl_ms.sequencing.motion.robot_model import ARM_JOINTS, FINGER_JOINTS, PandaModel
 from psl_ms.sequencing.motion.scene import PointCloudScene
+
+REST_CLOSING = -np.pi / 2  # closing yaw of ManiSkill's rest TCP orientation
 
 
 def grid(x, y, z, step=0.005) -> np.ndarray:
@@ -41,8 +44,8 @@ def mover(model) -> Mover:
 
 def wall_problem(mover: Mover):
     mover.set_scene(np.concatenate([TABLE, WALL]))
-    a = mover.select_goal(top_down_pose([0.5, -0.2, 0.12], 0.0), REST_QPOS)
-    b = mover.select_goal(top_down_pose([0.5, 0.2, 0.12], 0.0), REST_QPOS)
+    a = mover.select_goal(top_down_pose([0.5, -0.2, 0.12], REST_CLOSING), REST_QPOS)
+    b = mover.select_goal(top_down_pose([0.5, 0.2, 0.12], REST_CLOSING), REST_QPOS)
     assert a.failure is None and b.failure is None and a.fallback is None and b.fallback is None
     return a.q, b.q
 
@@ -131,7 +134,7 @@ def test_goal_in_collision_backs_off_or_fails(mover):
     block = grid((0.45, 0.6), (0.15, 0.3), (0.0, 0.15), 0.0075)
     mover.set_scene(np.concatenate([TABLE, block]))
     assert mover.checker.valid_one(REST_QPOS)
-    target = top_down_pose([0.52, 0.22, 0.1], 0.0)  # inside the block
+    target = top_down_pose([0.52, 0.22, 0.1], REST_CLOSING)  # inside the block
     out, goal = mover.plan(REST_QPOS, target)
     if out.success:
         assert out.fallback in ("backoff", "lift")
@@ -143,7 +146,7 @@ def test_goal_in_collision_backs_off_or_fails(mover):
 
 def test_out_of_reach_target_fails_clearly(mover):
     mover.set_scene(TABLE)
-    out, _ = mover.plan(REST_QPOS, top_down_pose([2.0, 0.0, 0.2], 0.0))
+    out, _ = mover.plan(REST_QPOS, top_down_pose([2.0, 0.0, 0.2], REST_CLOSING))
     assert not out.success and out.failure == "unreachable"
     bad, _ = mover.plan(REST_QPOS, np.full((4, 4), np.nan))
     assert not bad.success and bad.failure == "invalid_input"
@@ -151,9 +154,9 @@ def test_out_of_reach_target_fails_clearly(mover):
 
 def test_start_in_collision_lifts_or_fails(mover):
     mover.set_scene(TABLE)
-    low = mover.ik.solve(top_down_pose([0.5, 0.0, 0.015], 0.0), REST_QPOS)[0]
+    low = mover.ik.solve(top_down_pose([0.5, 0.0, 0.015], REST_CLOSING), REST_QPOS)[0]
     assert not mover.checker.valid_one(low)
-    out, _ = mover.plan(low, top_down_pose([0.5, 0.25, 0.2], 0.0))
+    out, _ = mover.plan(low, top_down_pose([0.5, 0.25, 0.2], REST_CLOSING))
     assert (out.success and out.fallback in ("start_lift", "exact_depart")
             or out.failure == "start_in_collision"), out
 
@@ -163,7 +166,8 @@ def test_ik_solutions_respect_limits_and_reach_target(model):
     rng = np.random.default_rng(2)
     solved = 0
     for _ in range(10):
-        target = top_down_pose(rng.uniform([0.3, -0.3, 0.05], [0.7, 0.3, 0.4]), rng.uniform(-3, 3))
+        p = rng.uniform([0.3, -0.3, 0.05], [0.7, 0.3, 0.4])
+        target = top_down_pose(p, rng.uniform(-3, 3) + REST_CLOSING)
         for q in ik.solve(target, REST_QPOS):
             solved += 1
             assert np.all(q >= model.lower) and np.all(q <= model.upper)
@@ -218,16 +222,39 @@ def test_held_object_is_checked(model):
 
 
 def test_config_rejects_unknown_keys():
+    from psl_ms.tasks.base import PSLTaskEnv
+    from psl_ms.tasks.robosuite.door import DoorEnv
+
     with pytest.raises(KeyError):
         MotionConfig.from_cfg({"planing_time": 1.0})
-    cfg = MotionConfig.from_cfg({"grasp_offset": {"Lift": 0.04}})
-    assert cfg.offset("grasp", "Lift") == 0.04 and cfg.offset("grasp", "Other") == 0.03
+    cfg = MotionConfig.from_cfg({"grasp_offset": 0.04})
+    assert cfg.offset("grasp", DoorEnv) == 0.04 and cfg.offset("place", DoorEnv) == 0.125
     from omegaconf import OmegaConf
 
     path = os.path.join(os.path.dirname(__file__), "..", "psl_ms", "conf", "sequencer",
                         "default.yaml")
     shipped = MotionConfig.from_cfg(OmegaConf.load(path).motion)
-    assert shipped.mode == "plan" and shipped.offset("grasp", "Door") == 0.1
+    assert shipped.mode == MotionConfig().mode == "teleport"
+    assert shipped.offset("grasp", DoorEnv) == DoorEnv.grasp_offset
+    assert shipped.offset("grasp") == PSLTaskEnv.grasp_offset
+
+
+def test_one_top_down_pose_builder():
+    """The matrix and the quaternion builders are one rotation, and the tasks' oracle copy
+    (tasks/ does not import psl_ms) agrees with it."""
+    import torch
+    from mani_skill.utils.geometry.rotation_conversions import quaternion_to_matrix
+
+    from psl_ms.tasks.oracle import top_down
+
+    yaws = np.linspace(-3.0, 3.0, 13)
+    rot = quaternion_to_matrix(top_down_quaternion(torch.tensor(yaws))).numpy()
+    for yaw, r in zip(yaws, rot, strict=True):
+        pose = top_down_pose([0.1, 0.2, 0.3], yaw)
+        assert np.abs(pose[:3, :3] - r).max() < 1e-9
+        assert np.abs(pose[:3, :3] - top_down(yaw)).max() < 1e-12
+        assert np.allclose(pose[:3, 1], [np.cos(yaw), np.sin(yaw), 0.0])  # fingers close here
+    assert np.allclose(top_down_quaternion(yaws), top_down_quaternion(torch.tensor(yaws)).numpy())
 
 
 @pytest.fixture(scope="module")
@@ -237,7 +264,7 @@ def pick_cube():
     import mani_skill.envs  # noqa: F401
 
     env = gym.make("PickCube-v1", robot_uids="panda_wristcam", obs_mode="state",
-                   render_mode=None, sim_backend="physx_cpu")
+                   render_mode=None, sim_backend="physx_cpu", control_mode="pd_ee_delta_pose")
     env.reset(seed=0)
     yield env
     env.close()
@@ -251,29 +278,39 @@ def test_execution_in_maniskill_reaches_goal_without_contacts(pick_cube, model):
     cube = env.unwrapped.cube
     mover = Mover(MotionConfig(planning_time=3.0), model=model, seed=0)
     cloud = sim_scene_points(env, exclude=[cube])
-    above = cube.pose.p[0].numpy() + [0.12, 0.18, 0.12]
-    out = mover.move_to(env, above, 0.4, kind="grasp", cloud=cloud)
+    above = cube.pose.p[0].numpy() + [0.12, 0.18, 0.12 + 0.03]
+    out = mover.move_to_pose(env, top_down_pose(above, 0.4 + REST_CLOSING), cloud=cloud)
     assert out.success, out
     assert out.contacts == {}
     assert np.abs(robot_state(env)[0] - out.goal).max() < mover.cfg.joint_tolerance
     # grasp height over the cube: the cube is the target (allowed), the table must stay untouched
-    out = mover.move_to(env, cube.pose.p[0].numpy(), 0.0, kind="grasp", cloud=cloud,
-                        allowed=[cube])
+    grasp = cube.pose.p[0].numpy() + [0.0, 0.0, 0.03]
+    out = mover.move_to_pose(env, top_down_pose(grasp, REST_CLOSING), cloud=cloud,
+                             allowed=[cube])
     assert out.success, out
     assert "table-workspace" not in " ".join(out.contacts)
     assert out.mp_time > 0 and out.info()["mp_success"]
 
 
 def test_teleport_and_empty_cloud(pick_cube, model):
-    from psl_ms.sequencing.motion.execute import robot_state
+    import torch
+    from mani_skill.utils.structs.pose import Pose
+
+    from psl_ms.sequencing.motion.movers import TeleportMover
 
     env = pick_cube
     mover = Mover(MotionConfig(mode="plan"), model=model, seed=0)
-    empty = mover.move_to(env, [0.0, 0.0, 0.1], 0.0, cloud=np.zeros((0, 3)))
+    empty = mover.move_to_pose(env, top_down_pose([0.0, 0.0, 0.1], REST_CLOSING),
+                               cloud=np.zeros((0, 3)))
     assert not empty.success and empty.failure == "empty_cloud"
-    tele = Mover(MotionConfig(mode="teleport"), model=model, seed=0)
-    out = tele.move_to(env, [0.05, -0.1, 0.05], 0.3, kind="grasp", cloud=np.zeros((0, 3)))
-    assert out.success and out.mode == "teleport"
-    assert np.abs(robot_state(env)[0] - out.goal).max() < 1e-4
+    tele = TeleportMover(env.unwrapped)
+    goal = [0.05, -0.1, 0.08]
+    target = Pose.create_from_pq(torch.tensor([goal]),
+                                 top_down_quaternion(torch.tensor([0.3 + REST_CLOSING])))
+    out = tele.move(target, torch.tensor([0]))
+    assert out.reached.all() and out.mode == "teleport" and out.reason == [""]
     tcp = env.unwrapped.agent.tcp.pose.p[0].numpy()
-    assert np.abs(tcp - [0.05, -0.1, 0.05 + tele.cfg.offset("grasp")]).max() < 2e-3
+    assert np.abs(tcp - goal).max() < 2e-3
+    far = Pose.create_from_pq(torch.tensor([[2.0, 0.0, 0.2]]), target.q)
+    out = tele.move(far, torch.tensor([0]))
+    assert not out.reached.any() and out.reason == ["ik_failed"]

@@ -3,9 +3,9 @@
 import pytest
 import torch
 
-from psl_ms.env import PSLEnv, runs_alike
+from psl_ms.env import E2EEnv, PSLEnv, runs_alike
 
-FAST = dict(obs="state", conditions="sim", sequencer={"motion": {"mode": "teleport"}})
+FAST = dict(obs="state", conditions="sim")
 
 
 def tcp(env):
@@ -75,7 +75,7 @@ def test_condition_advances_to_the_next_stage_before_the_timeout():
 
 def test_plans_differing_only_in_the_last_condition_run_alike(lift):
     """The figure eval_planner reports beside exact match: checked here on the env itself."""
-    assert lift.plan == [("red cube", "grasp")]
+    assert lift.plan == (("red cube", "grasp"),)
     pushed = PSLEnv("Lift", plan=[("red cube", "push")], **FAST)
     try:
         assert runs_alike(lift.plan, pushed.plan)
@@ -130,8 +130,7 @@ def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
     lever = (nut.pose.p - task.agent.tcp_pose.p)[0]
     assert lever[:2].norm() > 0.04  # held by the handle, 6 cm from the nut's centre
 
-    outcome = Sequencer(task, {"motion": {"mode": "teleport", "grasp_part": {
-        "NutAssemblyRound": "handle"}}}).move_to(
+    outcome = Sequencer(task, {"motion": {"mode": "teleport"}}).move_to(
         "silver peg", "place", torch.tensor([0]), held="silver nut")
     assert outcome.reached.all()
     peg = task.peg_position("silver_nut")[0]
@@ -158,12 +157,12 @@ def test_nut_grasps_close_over_the_handle(make_env, estimates):
     handle = task.handle_position("silver_nut")[0]
     centre = task.nut_actors["silver_nut"].pose.p[0]
     handles = Sequencer(task, {"estimates": estimates, "motion": {
-        "mode": "teleport", "grasp_part": {"NutAssemblyRound": "handle"}}})
+        "mode": "teleport", "grasp_part": "handle"}})
     target, est = handles.target("silver nut", "grasp")
     assert torch.linalg.norm(target.p[0, :2] - handle[:2]) < 0.012
     assert torch.linalg.norm(est.position[0, :2] - centre[:2]) < 0.015
     centres = Sequencer(task, {"estimates": estimates, "motion": {
-        "mode": "teleport", "grasp_part": {"NutAssemblyRound": "centre"}}})
+        "mode": "teleport", "grasp_part": "centre"}})
     assert torch.linalg.norm(centres.target("silver nut", "grasp")[0].p[0, :2] - handle[:2]) > 0.03
 
 
@@ -179,7 +178,7 @@ def test_fixed_timeout_ablation_ignores_conditions():
 
 
 def test_e2e_has_no_stages_and_the_task_horizon():
-    env = PSLEnv("Lift", method="e2e", obs="state", e2e_horizon=7)
+    env = E2EEnv("Lift", obs="state", horizon=7)
     try:
         env.reset(seed=0)
         for _ in range(7):
@@ -187,7 +186,7 @@ def test_e2e_has_no_stages_and_the_task_horizon():
         assert truncated.all() and "condition_met" not in info
     finally:
         env.close()
-    env = PSLEnv("Lift", method="e2e", obs="state")
+    env = E2EEnv("Lift", obs="state")
     try:
         assert env.horizon == 100  # the task's registered max_episode_steps
     finally:
@@ -212,24 +211,48 @@ def test_wrist_observation_is_an_84px_uint8_frame():
         env.close()
 
 
-def test_task_condition_params_judge_a_place_in_its_compartment():
+@pytest.mark.parametrize("overrides", [None, {"place": {"xy_box": [0.01, 0.01]}}])
+def test_task_condition_params_judge_a_place_in_its_compartment(overrides):
+    """The compartment's extent comes from the task's own geometry (robosuite's `not_in_bin`,
+    the same numbers the config used to repeat); a run's `stage_params` override it."""
     from mani_skill.utils.structs.pose import Pose
 
-    params = {"PickPlace": {"place": {"xy_box": [0.1, 0.125], "dz_min": -0.0175, "dz_max": 0.0825}}}
-    env = PSLEnv("PickPlaceCan", sequencer={"motion": {"mode": "teleport"},
-                                            "stage_params": params}, **{
-        k: v for k, v in FAST.items() if k != "sequencer"})
+    env = PSLEnv("PickPlaceCan", sequencer={"stage_params": overrides}, **FAST)
     try:
+        place = env.task.condition_params()["place"]
+        assert place["xy_box"] == pytest.approx([0.1, 0.125])
+        assert (place["dz_min"], place["dz_max"]) == pytest.approx((-0.0175, 0.0825))
         env.reset(seed=0)
         env.stage[:] = 1  # the plan's place stage: ("bin 1", "place"), holding the can
         can = env.task.vocabulary["can"][0]
-        for label, expected in (("bin 1", True), ("bin 2", False)):
+        for label, inside in (("bin 1", True), ("bin 2", False)):
             spot = env.task.vocabulary[label][0].pose.p.clone()
+            spot[:, :2] += 0.05  # inside the compartment, off its centre
             spot[:, 2] += 0.045
             can.set_pose(Pose.create_from_pq(spot))
-            assert bool(env._conditions_met()[0]) is expected, label
+            met = bool(env.conditions.met(env.stage, env.stages)[0])
+            assert met is (inside and overrides is None), label
     finally:
         env.close()
+
+
+def test_the_plan_is_fixed_at_construction_and_checked_against_the_scene():
+    env = PSLEnv("NutAssemblySquare", plan=[("gold nut", "grasp"), ("silver peg", "place")],
+                 **FAST)
+    try:
+        assert env.plan == (("gold nut", "grasp"), ("silver peg", "place"))
+        with pytest.raises(AttributeError):
+            env.plan = [("gold nut", "grasp")]
+        # A region outside the reference plan is sequenced to and judged: the KeyError of a
+        # plan assigned after construction is gone.
+        env.reset(seed=0)
+        env.stage[:] = 1
+        env._sequence(torch.tensor([0]))
+        assert not env.conditions.met(env.stage, env.stages).any()
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="does not have"):
+        PSLEnv("Lift", plan=[("blue cube", "grasp")], **FAST)
 
 
 def test_batched_ik_path_reaches_the_target(make_env):

@@ -131,3 +131,26 @@ def test_state_observation_does_not_read_info(make_env, env_id):
     task = env.unwrapped
     assert not task.obs_reads_info
     assert torch.equal(task.get_obs(), task.get_obs({}))
+
+
+@pytest.mark.parametrize("env_id", BUILT)
+def test_a_task_class_says_what_psl_needs_to_know(env_id):
+    """Description, plan, labels, approach, condition thresholds and oracle live on the task
+    (no table elsewhere looks its name up)."""
+    from psl_ms.sequencing.conditions import DEFAULTS
+    from psl_ms.tasks.names import registered
+
+    cls = registered()[env_id]
+    assert cls.description and cls.reference_plan and cls.paper_name
+    assert {region for region, _ in cls.reference_plan} <= set(cls.labels)
+    assert {c for _, c in cls.reference_plan} <= set(DEFAULTS)
+    assert cls.grasp_part in ("centre", "handle")
+    assert 0 < cls.grasp_offset < 0.3 and 0 < cls.place_offset < 0.3
+    assert cls.oracle is not None, f"{env_id} has no oracle"
+
+
+def test_not_built_keeps_only_what_has_no_class():
+    from psl_ms.tasks.names import NOT_BUILT
+
+    assert not {s.env_id for s in NOT_BUILT} & set(BUILT)
+    assert len(TASKS) == 23  # the paper's benchmark, for the planner

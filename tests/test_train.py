@@ -100,3 +100,91 @@ def test_success_value_modes():
     assert torch.equal(r, reward) and terminal.tolist() == [False, True]
     with pytest.raises(ValueError):
         stored("sometimes")
+
+
+def test_an_llm_plan_naming_a_label_outside_the_reference_plan_runs(tmp_path, monkeypatch):
+    """The run is built in order, task → plan → env: a plan the Planning module writes with a
+    scene label the reference plan does not use ("silver peg" on NutAssemblySquare, where the
+    paper's plan places on the gold peg) is sequenced to and judged, stage after stage."""
+    import json
+
+    import psl_ms.planning as planning
+    from psl_ms.planning.base import Plan, Step
+
+    asked = {}
+
+    class StubPlanner:
+        def plan(self, description, labels, task=None):
+            asked.update(description=description, labels=list(labels), task=task)
+            steps = [Step("gold nut", "grasp"), Step("silver peg", "place")]
+            return Plan(steps, raw=str(steps), prompt=description, backend="stub")
+
+    monkeypatch.setattr(planning, "make_planner", lambda cfg: StubPlanner())
+    workspace = Workspace(config(tmp_path, "env=NutAssemblySquare", "plan=llm",
+                                 "train.episodes=2", "stage_horizon=4"))
+    assert asked["description"] == "The gold nut goes on the gold peg."
+    assert asked["labels"] == ["gold nut", "gold peg", "silver peg"]
+    assert workspace.env.plan == (("gold nut", "grasp"), ("silver peg", "place"))
+    stages = set()
+    step = workspace.env.step
+
+    def recording(action):
+        out = step(action)
+        stages.update(out[-1]["stage"].tolist())
+        return out
+
+    workspace.env.step = recording
+    workspace.train()
+    assert stages == {0, 1}  # both stages ran, the second at the silver peg
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    assert meta["plan"] == [["gold nut", "grasp"], ["silver peg", "place"]]
+    assert meta["plan_source"].startswith("planner stub")
+    workspace.env.close()
+
+
+def test_an_unknown_task_exits_in_one_line_and_leaves_no_run_folder(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "psl_ms.train", "env=NoSuchTask",
+                          f"out_dir={tmp_path / 'run'}"], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=300)
+    assert run.returncode != 0
+    assert run.stderr.strip().count("\n") == 0, run.stderr
+    assert "unknown env 'NoSuchTask'; PSL tasks: " in run.stderr and "Lift (RS-Lift)" in run.stderr
+    assert not (tmp_path / "run").exists() and not (tmp_path / "runs").exists()
+
+
+@pytest.mark.slow
+def test_a_sweep_runs_through_the_submitit_launcher(tmp_path):
+    """`-m` through hydra-submitit-launcher's local executor: the SLURM path
+    (`hydra/launcher=submitit_slurm`) is the same code, one job per seed."""
+    small = [o for o in SMALL if not o.startswith("train.")]
+    run = subprocess.run(
+        [sys.executable, "-m", "psl_ms.train", "-m", "seed=1,2", "hydra/launcher=submitit_local",
+         *small, "train.episodes=1", "train.eval_episodes=1", "train.eval_every=1",
+         f"out_dir={tmp_path}/seed${{seed}}", f"hydra.sweep.dir={tmp_path}/sweep",
+         "hydra.launcher.timeout_min=10"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    for seed in (1, 2):
+        meta = (tmp_path / f"seed{seed}" / "metadata.json").read_text()
+        assert f'"seed": {seed}' in meta
+        assert (tmp_path / f"seed{seed}" / "eval.csv").exists()
+
+
+@pytest.mark.render
+def test_the_papers_full_seq_module_trains_from_the_same_cli(tmp_path):
+    """Vision estimates, planned motion and vision conditions, through the training CLI."""
+    workspace = Workspace(config(tmp_path, "sequencer.estimates=vision",
+                                 "sequencer.motion.mode=plan", "conditions=vision",
+                                 "train.episodes=1", "stage_horizon=3"))
+    result = workspace.train()
+    assert workspace.episode == 1 and 0.0 <= result["success_rate"] <= 1.0
+    assert workspace.env.sequencer.motion.mode == "plan"
+    workspace.env.close()
+
+
+def test_a_bad_agent_setting_is_named_before_the_env_is_built(tmp_path, monkeypatch):
+    import psl_ms.train as train
+
+    monkeypatch.setattr(train, "make_env", lambda *a, **k: pytest.fail("env built first"))
+    with pytest.raises(ValueError, match=r"agent.lr must be a float, got 'abc'"):
+        Workspace(config(tmp_path, "agent.lr=abc"))

@@ -1,5 +1,7 @@
 # python -m psl_ms.plan env=NutAssembly
 # python -m psl_ms.plan task="put the cube in the bin" objects="[cube, bin]"
+# python -m psl_ms.plan task="put the mug on the shelf, then close the cabinet" objects="mug, shelf, cabinet"
+#   (task= and objects= are free text: psl_ms/plan.py quotes them for Hydra, commas and all)
 defaults:
   - planner: default
   - _self_

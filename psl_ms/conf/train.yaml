@@ -19,7 +19,7 @@ termination: conditions  # conditions | timeout (the paper's ablation)
 conditions: sim          # sim (simulator truth, fast) | vision (from the global cameras)
 image_size: 84
 global_size: null        # global RGB-D cameras' pixels (perception); null: the task's own
-                         # (128; Door 256). The policy's global view is resized to image_size
+                         # (its global_camera_size). The policy's global view is resized to image_size
 reward_mode: normalized_dense
 e2e_horizon: null        # E2E episode length; null: the task's max_episode_steps
 
@@ -31,20 +31,17 @@ train:
   checkpoint_replay: true
   video: false           # eval videos through ManiSkill's RecordEpisode
   log_every: 1000        # env steps between TensorBoard/CSV rows of losses
-  torch_threads: 0       # 0: leave torch's default
+  torch_threads: 0       # torch's threads for this process; 0: torch's default (all cores);
+                         # 1 beats 2 for small ops when other jobs load a 2-core box
   # What the step that succeeds (and ends the episode) is worth: bootstrap (the critic's
   # estimate, as DrQ-v2 on DeepMind Control) | absorbing (its reward forever, r / (1 - discount))
   # | terminal (nothing more). With a dense reward, `terminal` makes hovering near success worth
-  # more than reaching it; on Lift, `absorbing` saturated the actor (BENCHMARKS.md).
+  # more than reaching it; `absorbing` saturated the actor in a state run (BENCHMARKS.md).
   success_value: bootstrap
 
-# Fast training, as the official code's default: simulator estimates and teleports between
-# stages. The paper's full Seq module: sequencer.estimates=vision sequencer.motion.mode=plan
-# conditions=vision.
-sequencer:
-  estimates: sim         # sim (privileged, fast) | vision (the global RGB-D cameras)
-  motion:
-    mode: teleport       # teleport (IK, set joints) | plan (OMPL AIT* on the camera cloud)
+# Stages are reached, as in the official code's training default, with simulator estimates and
+# teleports (conf/sequencer/default.yaml). The paper's full Seq module:
+# sequencer.estimates=vision sequencer.motion.mode=plan conditions=vision.
 
 resume: false
 out_dir: runs/${env}/${method}-${obs}/seed${seed}
@@ -57,3 +54,6 @@ hydra:
     subdir: ${hydra.job.override_dirname}
   job:
     chdir: false
+  callbacks:
+    check_task:          # an unknown env= ends here, in one line, before a run folder exists
+      _target_: psl_ms.train.CheckTask

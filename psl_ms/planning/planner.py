@@ -24,6 +24,7 @@ class Backend(Protocol):
     name: str
     model: str
     cacheable: bool
+    # optional: `endpoint: str`, the server that answers (part of the cache key); see _endpoint
 
     def cache_extra(self, request: PlanRequest) -> str: ...
 
@@ -60,6 +61,11 @@ def _build(name: str, cfg: PlannerConfig) -> Backend:
 
         return PaperBackend()
     raise ValueError(f"unknown planner backend {name!r}; choose one of {', '.join(BACKENDS)}")
+
+
+def _endpoint(backend: Backend) -> str:
+    """Where a backend's replies come from: a server's base URL, "" for an embedded model."""
+    return str(getattr(backend, "endpoint", "") or "")
 
 
 class Planner:
@@ -119,7 +125,8 @@ class Planner:
                 continue
             if key:  # only replies that gave a plan: a flaky endpoint gets another chance
                 self.cache.put(key, backend=backend.name, model=backend.model, prompt=prompt,
-                               raw=raw, seconds=seconds, extra=backend.cache_extra(request))
+                               raw=raw, seconds=seconds, extra=backend.cache_extra(request),
+                               endpoint=_endpoint(backend))
             return plan
         assert failure is not None
         raise failure
@@ -128,7 +135,7 @@ class Planner:
         if self.cache is None or not backend.cacheable:
             return None
         return PlanCache.key(backend.name, backend.model, request.prompt,
-                             backend.cache_extra(request))
+                             backend.cache_extra(request), endpoint=_endpoint(backend))
 
     def _finish(self, backend: Backend, request: PlanRequest, raw: str, t0: float,
                 cached: bool) -> Plan:

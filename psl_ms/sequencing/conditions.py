@@ -584,10 +584,79 @@ _VISION: dict[str, Callable[..., Result]] = {
 }
 
 
-def task_stage_params(table: Mapping[str, Any] | None, env_id: str) -> dict[str, Any]:
-    """A task's condition thresholds from `sequencer.stage_params` ({task prefix: {condition:
-    params}}): the entry whose prefix of the task's short name is longest, else none."""
-    table = dict(table or {})
-    short = env_id.removesuffix("-v1")
-    matches = sorted((k for k in table if short.startswith(k)), key=len)
-    return dict(table[matches[-1]]) if matches else {}
+# --------------------------------------------------------------------------------------------
+# Where a running episode's conditions come from: one object, chosen once
+
+
+PlanStage = tuple[str, Stage]
+"""A plan step as the conditions see it: (condition, Stage)."""
+
+
+class SimConditionSource:
+    """Stage conditions of a batched task from simulator truth: one read of every env per step,
+    grouped by stage, with no host round trip per env (the GPU sim's path)."""
+
+    def __init__(self, task: Any, checker: StageConditions, labels: Sequence[str]):
+        self.task, self.checker, self.labels = task, checker, list(labels)
+        self.start: TruthSnapshot | None = None
+
+    def restart(self, env_idx: torch.Tensor, stage: torch.Tensor,
+                stages: Sequence[PlanStage]) -> None:
+        """Envs `env_idx` begin a stage now: their rows of the stage-start truth restart."""
+        now = TruthSnapshot.capture(self.task, self.labels, env_idx=None, contacts=False)
+        if self.start is None:
+            self.start = now
+        else:
+            self.start.update(env_idx, now)
+
+    def met(self, stage: torch.Tensor, stages: Sequence[PlanStage]) -> torch.Tensor:
+        """(B,) whether each env's current stage condition holds."""
+        now = TruthSnapshot.capture(self.task, self.labels, env_idx=None, lazy=True)
+        current = [int(stage[0])] if len(stage) == 1 else torch.unique(stage).tolist()
+        met = torch.zeros(len(stage), dtype=torch.bool, device=stage.device)
+        for s in current:
+            if s >= len(stages):
+                continue
+            condition, step = stages[s]
+            if len(current) == 1:  # every env at this stage: no row selection
+                return self.checker.met_batch(condition, now, self.start, step).to(stage.device)
+            rows = (stage == s).nonzero().squeeze(1)
+            met[rows] = self.checker.met_batch(condition, now.select(rows),
+                                               self.start.select(rows), step).to(stage.device)
+        return met
+
+
+class VisionConditionSource:
+    """Stage conditions from the global RGB-D cameras (the paper's way), one env at a time: the
+    view of the stage's labels at its start and now, and the robot's finger pads."""
+
+    def __init__(self, task: Any, checker: StageConditions, perceiver: Any):
+        self.task, self.checker, self.perceiver = task, checker, perceiver
+        self.start: list[Scene | None] = [None] * task.num_envs
+
+    def restart(self, env_idx: torch.Tensor, stage: torch.Tensor,
+                stages: Sequence[PlanStage]) -> None:
+        for i in env_idx.tolist():
+            if int(stage[i]) < len(stages):
+                self.start[i] = self._view(i, stages[int(stage[i])][1])
+
+    def met(self, stage: torch.Tensor, stages: Sequence[PlanStage]) -> torch.Tensor:
+        met = torch.zeros(len(stage), dtype=torch.bool, device=stage.device)
+        for i in range(len(stage)):
+            s = int(stage[i])
+            if s >= len(stages):
+                continue
+            condition, step = stages[s]
+            robot = RobotState.from_agent(self.task.agent, i)
+            met[i] = self.checker.met(condition, self._view(i, step), self.start[i], step, robot)
+        return met
+
+    def _view(self, i: int, step: Stage) -> Scene:
+        """The cameras' view of env i's stage labels (its region and what it carries)."""
+        from psl_ms.sequencing.perception import capture_cameras
+
+        labels = sorted({step.label, *([step.held] if step.held else [])})
+        views = capture_cameras(self.task, list(self.perceiver.cfg.cameras))
+        ids = {label: self.task.segmentation_ids(label) for label in labels}
+        return self.perceiver.observe(views, ids, self.task.robot_segmentation_ids(),
+                                      env_idx=i, scene_cloud=False)

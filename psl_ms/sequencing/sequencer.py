@@ -2,9 +2,11 @@
 bring the arm there.
 
 Estimates come from the simulator (`estimates=sim`, privileged and fast) or from the global
-RGB-D cameras (`estimates=vision`, the paper's way, through `perception`). The arm gets there by
-`teleport` (IK, then set the joints; batched, for fast training, as the official code's default)
-or by `plan` (OMPL AIT* against the camera point cloud, executed through the joint controller).
+RGB-D cameras (`estimates=vision`, the paper's way, through `perception`). The Sequencer keeps
+estimate → target; the arm gets there through the one motion interface
+(`motion.movers`: `move(targets, env_idx, held) -> MoveOutcome`), by `teleport` (IK, then set the
+joints; batched, for fast training, as the official code's default) or by `plan` (OMPL AIT*
+against the camera point cloud, executed through the joint controller).
 
 Targets follow the official code: a top-down TCP over the estimate with the fingers closing
 across the object's principal axis (yaw + π/2), raised by a per-task offset for grasps and by
@@ -16,21 +18,26 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 import sapien
 import torch
-from mani_skill.utils.structs.pose import Pose, to_sapien_pose
+from mani_skill.utils.structs.pose import Pose
 
+from psl_ms.sequencing.motion.config import MotionConfig
+from psl_ms.sequencing.motion.movers import MoveOutcome, PlannedMover, TeleportMover
+from psl_ms.sequencing.motion.poses import top_down_quaternion
 from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
 
 
 @dataclass
 class Estimate:
-    """Where a label is: position (B, 3), yaw (B,), how sure (B,) in [0, 1], and where a grasp
-    closes (B, 3): the position, or a handle's point when the object is held by one."""
+    """Where a label is, batched over envs: position (B, 3), yaw (B,), how sure (B,) in [0, 1],
+    and where a grasp closes (B, 3): the position, or a handle's point when the object is held
+    by one."""
 
     position: torch.Tensor
     yaw: torch.Tensor
@@ -40,26 +47,6 @@ class Estimate:
     def __post_init__(self):
         if self.grasp is None:
             self.grasp = self.position
-
-
-@dataclass
-class MoveOutcome:
-    """What one sequencing call did, per env: reached (B,), seconds, fallbacks and reasons."""
-
-    reached: torch.Tensor
-    seconds: float
-    mode: str
-    fallback: list[str] = field(default_factory=list)
-    reason: list[str] = field(default_factory=list)
-
-
-def top_down_quaternion(closing_yaw: torch.Tensor) -> torch.Tensor:
-    """wxyz TCP orientations pointing down (TCP z = world −z), fingers closing along
-    `closing_yaw` (B,) (TCP y): the rotation Rz(yaw + π/2)·Rx(π), in closed form (a reset
-    builds one; the general matrix-to-quaternion conversion cost more than the IK)."""
-    half = (closing_yaw + math.pi / 2) / 2
-    zero = torch.zeros_like(half)
-    return torch.stack([zero, torch.cos(half), torch.sin(half), zero], -1)
 
 
 def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
@@ -139,8 +126,6 @@ class Sequencer:
     """Moves the arm of a (batched) PSL task to the start of each plan stage."""
 
     def __init__(self, task: PSLTaskEnv, cfg: Mapping[str, Any] | None = None):
-        from psl_ms.sequencing.motion import MotionConfig
-
         cfg = dict(cfg or {})
         self.task = task
         self.motion = MotionConfig.from_cfg(cfg.get("motion"))
@@ -156,20 +141,14 @@ class Sequencer:
         noise = float((cfg.get("perception") or {}).get("pose_noise_sigma", 0.0))
         self.estimator = (VisionEstimator(task, self.perceiver) if estimates == "vision"
                           else SimEstimator(task, noise))
-        self.kinematics = task.agent.controller.controllers["arm"].kinematics
-        self.arm_joints = len(task.agent.arm_joint_names)
-        self.limits = task.agent.robot.get_qlimits()[0, : self.arm_joints].to(task.device)
-        self.rest_qpos = task.agent.robot.get_qpos()[:1, : self.arm_joints].clone()
-        self.mover = None
-        if self.mode == "plan":
-            from psl_ms.sequencing.motion import Mover
-
-            self.mover = Mover(self.motion)
+        self.mover: TeleportMover | PlannedMover = (
+            PlannedMover(task, self.motion, VisionEstimator(task, self.perceiver).scene)
+            if self.mode == "plan" else TeleportMover(task, self.motion))
 
     # ---------------------------------------------------------------- targets
     def offset(self, condition: str) -> float:
         kind = "place" if condition == "place" else "grasp"
-        return self.motion.offset(kind, self.task.spec_id().removesuffix("-v1"))
+        return self.motion.offset(kind, self.task)
 
     def estimate(self, label: str, part: str = "centre") -> Estimate:
         if isinstance(self.estimator, VisionEstimator):
@@ -191,11 +170,10 @@ class Sequencer:
                 turns: Sequence[int] = (0,)) -> tuple[list[Pose], Estimate]:
         """`target` for each of several extra `place_turn` steps of a held object, from one
         estimate of the region and of the held object."""
-        task_name = self.task.spec_id().removesuffix("-v1")
         if condition == "place":
             est = self.estimate(label)
             closing = self._current_closing_yaw()  # keep the held object's orientation
-            carries = (self._carry(held, est.position, task_name, turns) if held is not None
+            carries = (self._carry(held, est.position, turns) if held is not None
                        else [(0.0, 0.0)] * len(turns))
             poses = []
             for shift, swing in carries:
@@ -204,13 +182,13 @@ class Sequencer:
                 p[:, 2] += self.offset(condition)
                 poses.append(Pose.create_from_pq(p, top_down_quaternion(closing + swing)))
             return poses, est
-        est = self.estimate(label, self.motion.part(task_name))
+        est = self.estimate(label, self.motion.part(self.task))
         p = est.grasp.clone()
         p[:, 2] += self.offset(condition)
         closing = self._nearest_closing(est.yaw + math.pi / 2)
         return [Pose.create_from_pq(p, top_down_quaternion(closing))] * len(turns), est
 
-    def _carry(self, held: str, region: torch.Tensor, task_name: str,
+    def _carry(self, held: str, region: torch.Tensor,
                extras: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """For each of `extras`: the TCP shift (B, 2) from the region that puts a held object's
         centre over it, and the turn (B,) about the vertical that goes with it: the object
@@ -218,8 +196,11 @@ class Sequencer:
         robot's side of the region, within reach. Envs whose hand holds nothing get neither."""
         task = self.task
         grasped = task.agent.is_grasping(task.vocabulary[held][0])
-        lever = (task.agent.tcp_pose.p - self.estimate(held, self.motion.part(task_name)).position
+        lever = (task.agent.tcp_pose.p - self.estimate(held, self.motion.part(self.task)).position
                  )[:, :2]
+        # A small held object can vanish inside the hand from both cameras (a bread slice):
+        # with no estimate, it is taken to sit where the grasp closed, under the TCP.
+        lever = torch.where(torch.isfinite(lever), lever, 0.0)
         small = lever.norm(dim=-1) < self.motion.place_turn_min_lever
         step = self.motion.place_turn
         base = torch.zeros(len(lever), device=lever.device)
@@ -262,18 +243,17 @@ class Sequencer:
         start = time.perf_counter()
         turns = (0, 1, -1, 2) if condition == "place" and held and self.motion.place_turn else (0,)
         reached = torch.zeros(len(env_idx), dtype=torch.bool, device=self.task.device)
-        out = MoveOutcome(reached, 0.0, self.mode, reason=[""] * len(env_idx))
+        out = MoveOutcome(reached, 0.0, self.mode, reason=[""] * len(env_idx),
+                          plans=[None] * len(env_idx))
         todo = torch.arange(len(env_idx), device=self.task.device)
         targets, _ = self.targets(label, condition, held, turns)  # one estimate for all tries
         for k, (turn, target) in enumerate(zip(turns, targets, strict=True)):
-            if self.mode == "plan":
-                step = self.plan_and_execute(label, condition, target, env_idx[todo], held, start)
-            else:
-                ok, reason = self.teleport(target, env_idx[todo], held)
-                step = MoveOutcome(ok, 0.0, "teleport", reason=reason)
+            step = self.mover.move(target, env_idx[todo], held, region=label, condition=condition)
             out.fallback += step.fallback
-            for row, r in zip(todo.tolist(), step.reason, strict=True):
+            for j, (row, r) in enumerate(zip(todo.tolist(), step.reason, strict=True)):
                 out.reason[row] = r
+                if step.plans:
+                    out.plans[row] = step.plans[j]
             reached[todo] = step.reached
             if k:
                 out.fallback += [f"place_turn {turn:+d}"] * int(step.reached.sum())
@@ -286,150 +266,20 @@ class Sequencer:
         out.seconds = time.perf_counter() - start
         return out
 
-    def plan_and_execute(self, label: str, condition: str, target: Pose,
-                         env_idx: torch.Tensor, held: str | None, start: float) -> MoveOutcome:
-        """OMPL AIT* against the scene cloud from the cameras, executed by the joint
-        controller; a held object's points ride along as a hull. One env at a time."""
-        task = self.task
-        vision = VisionEstimator(task, self.perceiver)
-        reached = torch.zeros(len(env_idx), dtype=torch.bool, device=task.device)
-        outcome = MoveOutcome(reached, 0.0, "plan")
-        for row, i in enumerate(env_idx.tolist()):
-            if task.num_envs != 1:
-                outcome.reason.append("plan mode runs one env per task instance")
-                continue
-            scene = vision.scene(i, scene_cloud=True)
-            carried = held if held and bool(task.agent.is_grasping(
-                task.vocabulary[held][0])[i]) else None
-            q = task.agent.robot.get_qpos()[i, : self.arm_joints].cpu().numpy()
-            self.mover.release()
-            # What the arm reaches for is not an obstacle; a place's region (a peg) stays one.
-            free = [label] if condition != "place" else []
-            cloud = scene.cloud_without(*free, *([carried] if carried else []))
-            self.mover.set_scene(cloud, base=task.agent.robot.pose.raw_pose[i].cpu().numpy(),
-                                 q=q)
-            if carried:
-                self.mover.hold(scene.points(carried), q)
-            allowed = list(task.vocabulary[label])  # the arm may touch its target
-            if carried:
-                allowed += task.vocabulary[carried]
-            result = self.mover.move_to_pose(task, target.raw_pose[i].cpu().numpy(),
-                                             allowed=allowed)
-            reached[row] = result.success
-            outcome.reason.append(result.failure or "")
-            if result.fallback:
-                outcome.fallback.append(result.fallback)
-        outcome.seconds = time.perf_counter() - start
-        return outcome
+    # The teleport mover's IK and teleport, for callers that use them directly (tests): in
+    # teleport mode the mover itself, in plan mode a teleport mover made on first use.
+    @cached_property
+    def teleporter(self) -> TeleportMover:
+        return self.mover if isinstance(self.mover, TeleportMover) else TeleportMover(
+            self.task, self.motion)
+
+    @property
+    def kinematics(self):
+        return self.teleporter.kinematics
 
     def solve_ik(self, target: Pose, env_idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Arm joint targets (n, 7) for the envs' TCP targets and whether each is valid (inside
-        the joint limits, pose reached). SAPIEN's Pinocchio returns out-of-limit solutions about
-        a third of the time: those are retried from the rest pose, then rejected."""
-        if self.kinematics.use_gpu_ik:
-            return self._solve_ik_batched(target, env_idx)
-        task = self.task
-        base = task.agent.robot.pose
-        qpos = task.agent.robot.get_qpos()[:, : self.arm_joints]
-        out = qpos[env_idx].clone()
-        ok = torch.zeros(len(env_idx), dtype=torch.bool, device=task.device)
-        for row, i in enumerate(env_idx.tolist()):
-            goal = _relative(base, target, i)
-            for seed in (qpos[i : i + 1], self.rest_qpos.to(task.device)):
-                q = self._ik_one(goal, seed)
-                if q is not None and bool(self._in_limits(q)):
-                    out[row], ok[row] = q, True
-                    break
-        return out, ok
-
-    def _ik_one(self, goal: Pose, seed: torch.Tensor) -> torch.Tensor | None:
-        full = torch.zeros((1, self.task.agent.robot.max_dof), device=self.task.device)
-        full[:, : self.arm_joints] = seed
-        q = self.kinematics.compute_ik(goal, full)
-        return None if q is None else q[0, : self.arm_joints].to(self.task.device)
-
-    def _in_limits(self, q: torch.Tensor) -> torch.Tensor:
-        """Inside the joint limits, per row of q (..., 7)."""
-        return ((q >= self.limits[:, 0] - 1e-4) & (q <= self.limits[:, 1] + 1e-4)).all(-1)
-
-    IK_STEPS = 30
-    """Levenberg–Marquardt steps of the batched IK (ManiSkill's GPU path takes one per call)."""
-    IK_TOLERANCE = (0.005, 0.05)
-    """m and rad: a batched IK solution counts as reaching its target within these."""
-
-    def _solve_ik_batched(self, target: Pose, env_idx: torch.Tensor
-                          ) -> tuple[torch.Tensor, torch.Tensor]:
-        """`solve_ik` for ManiSkill's GPU kinematics: every env at once, from the current joints
-        then from the rest pose; a solution must reach its target (forward kinematics) within
-        `IK_TOLERANCE` and stay inside the limits."""
-        task, kin, arm = self.task, self.kinematics, self.arm_joints
-        robot = task.agent.robot
-        goal = (Pose.create(robot.pose.raw_pose[env_idx]).inv()
-                * Pose.create(target.raw_pose[env_idx]))
-        current = robot.get_qpos()[env_idx].clone()
-        out, ok = current[:, :arm].clone(), torch.zeros(len(env_idx), dtype=torch.bool,
-                                                       device=current.device)
-        for seed in (current[:, :arm], self.rest_qpos.to(current).expand(len(env_idx), -1)):
-            q = current.clone()
-            q[:, :arm] = seed
-            for _ in range(self.IK_STEPS):
-                q[:, :arm] = kin.compute_ik(goal, q)
-            reached = kin.pk_chain.forward_kinematics(
-                q[:, kin.active_ancestor_joint_idxs]).get_matrix()
-            pos_err = (reached[:, :3, 3] - goal.p).norm(dim=-1)
-            rot = reached[:, :3, :3].transpose(1, 2) @ goal.to_transformation_matrix()[:, :3, :3]
-            cos = ((rot.diagonal(dim1=1, dim2=2).sum(-1) - 1) / 2).clamp(-1, 1)
-            good = (pos_err < self.IK_TOLERANCE[0]) & (torch.acos(cos) < self.IK_TOLERANCE[1])
-            good &= self._in_limits(q[:, :arm]) & ~ok
-            out[good], ok = q[good, :arm], ok | good
-        return out.to(task.device), ok.to(task.device)
+        return self.teleporter.solve_ik(target, env_idx)
 
     def teleport(self, target: Pose, env_idx: torch.Tensor,
                  held: str | None = None) -> tuple[torch.Tensor, list[str]]:
-        """Set the arm joints to the IK solution (a held object moves with the hand)."""
-        task = self.task
-        arm_q, ok = self.solve_ik(target, env_idx)
-        reasons = ["" if good else "ik_failed" for good in ok.tolist()]
-        idx = env_idx[ok]
-        if len(idx) == 0:
-            return ok, reasons
-        robot = task.agent.robot
-        carry = None
-        if held is not None:
-            obj = task.vocabulary[held][0]
-            grasped = task.agent.is_grasping(obj)[idx]
-            relative = task.agent.tcp_pose.inv() * obj.pose
-            carry = (obj, grasped, relative)
-        qpos = robot.get_qpos().clone()
-        qpos[idx, : self.arm_joints] = arm_q[ok]
-        if carry is None or not carry[1].any():
-            qpos[idx, self.arm_joints:] = 0.04  # arrive with the gripper open
-        robot.set_qpos(qpos)
-        robot.set_qvel(torch.zeros_like(qpos))
-        task.agent.controller.reset()
-        _sync(task)
-        if carry is not None:
-            obj, grasped, relative = carry
-            moved = task.agent.tcp_pose * relative
-            pose = obj.pose.raw_pose.clone()
-            keep = idx[grasped]
-            pose[keep] = moved.raw_pose[keep]
-            obj.set_pose(Pose.create(pose))
-            obj.set_linear_velocity(torch.zeros((task.num_envs, 3), device=task.device))
-            obj.set_angular_velocity(torch.zeros((task.num_envs, 3), device=task.device))
-            _sync(task)
-        return ok, reasons
-
-
-def _relative(base: Pose, target: Pose, i: int) -> Pose:
-    """Target i in the robot's root frame (what the CPU IK solver expects), in SAPIEN's own
-    pose algebra: for one env, ManiSkill's batched `Pose.inv` and `*` cost more than the IK."""
-    return Pose.create(to_sapien_pose(base.raw_pose[i]).inv() * to_sapien_pose(target.raw_pose[i]))
-
-
-def _sync(task: PSLTaskEnv) -> None:
-    """Push state set from Python to the GPU sim and refresh its kinematics (no-op on CPU)."""
-    if task.gpu_sim_enabled:
-        task.scene._gpu_apply_all()
-        task.scene.px.gpu_update_articulation_kinematics()
-        task.scene._gpu_fetch_all()
+        return self.teleporter.teleport(target, env_idx, held)

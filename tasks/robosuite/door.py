@@ -8,10 +8,12 @@ from typing import ClassVar
 import numpy as np
 import sapien
 import torch
+from mani_skill.utils.geometry.rotation_conversions import quaternion_to_matrix
 from mani_skill.utils.structs import Articulation, Link
 from mani_skill.utils.structs.pose import Pose
 
 from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
+from ..oracle import CLOSED, OPEN, Oracle, axis_rotation
 from .common import ROBOSUITE_DX, staged_reach
 
 DARK_WOOD = (0.36, 0.22, 0.12, 1.0)
@@ -52,6 +54,14 @@ class DoorEnv(PSLTaskEnv):
     - the hinge has opened past 0.3 rad (robosuite's `_check_success`)
     """
 
+    paper_name = "RS-Door"
+    suite = "robosuite"
+    description = "open the door."
+    reference_plan = (("door handle", "grasp"),)
+    labels = ("door handle", "door")
+    paper_reply = "[(“door handle”, “grasp”)]"
+    grasp_offset = 0.1
+
     root_xy_range: ClassVar[tuple[tuple[float, float], tuple[float, float]]] = (
         (-0.2 + 0.07 + ROBOSUITE_DX, -0.35 - 0.01), (-0.2 + 0.09 + ROBOSUITE_DX, -0.35 + 0.01))
     yaw_range: ClassVar[tuple[float, float]] = (-0.25, 0.0)
@@ -64,7 +74,7 @@ class DoorEnv(PSLTaskEnv):
     pivot: ClassVar[tuple[float, float, float]] = (0.175, 0.0, -0.025)  # in the panel frame
     lever_half: ClassVar[tuple[float, float, float]] = (0.075, 0.015, 0.02)
     lever_offset: ClassVar[tuple[float, float, float]] = (-0.075, 0.10, 0.0)  # from the pivot
-    grasp_offset: ClassVar[tuple[float, float, float]] = (-0.11, 0.10, 0.0)  # on the lever
+    lever_grasp: ClassVar[tuple[float, float, float]] = (-0.11, 0.10, 0.0)  # on the lever
     hinge_limits: ClassVar[tuple[float, float]] = (0.0, 0.4)
     latch_limits: ClassVar[tuple[float, float]] = (-1.57, 1.57)
     hinge_damping: ClassVar[float] = 0.1
@@ -78,6 +88,10 @@ class DoorEnv(PSLTaskEnv):
     # ~1 cm apart, sparser than the 5 mm voxels, and the outlier test trimmed the ends (up to
     # 4.7 cm of error); at 256 px they are as dense as the voxels (max 1.1 cm over 50 seeds).
     global_camera_size = 256
+
+    def condition_params(self):
+        """A held latch lever turns with the wrist; it never rises: the grasp needs no rise."""
+        return {"grasp": {"min_rise": None}}
 
     # ---------------------------------------------------------------- build
     def _load_objects(self):
@@ -162,7 +176,7 @@ class DoorEnv(PSLTaskEnv):
 
     def handle_grasp_position(self) -> torch.Tensor:
         """World point on the lever where a grasp closes (robosuite's handle site, moved in)."""
-        offset = Pose.create_from_pq(torch.tensor([self.grasp_offset], device=self.device))
+        offset = Pose.create_from_pq(torch.tensor([self.lever_grasp], device=self.device))
         return (self.handle_link.pose * offset).p
 
     def hinge_axis_point(self) -> torch.Tensor:
@@ -195,3 +209,45 @@ class DoorEnv(PSLTaskEnv):
 
     def compute_normalized_dense_reward(self, obs, action, info):
         return self.compute_dense_reward(obs, action, info)
+
+
+class DoorOracle(Oracle):
+    """Grasp the lever from the handle side, roll the wrist to turn it past the latch, then pull
+    the door round its hinge, the grasp riding on the door."""
+
+    solves = (DoorEnv,)
+    standoff: ClassVar[float] = 0.08  # pre-grasp distance out from the lever along the normal
+    turn_angle: ClassVar[float] = 1.2  # rad; the latch frees the door past ≈ 0.8
+    open_angle: ClassVar[float] = 0.38  # rad; robosuite's success is 0.3, its limit 0.4
+    turn_step: ClassVar[float] = 0.04
+    pull_step: ClassVar[float] = 0.012
+
+    def solve(self):
+        task = self.task
+        frame = quaternion_to_matrix(task.frame_link.pose.q)[0].cpu().numpy()
+        normal, up = frame[:, 1], frame[:, 2]
+        # Point into the door, fingers below and above the lever; with the closing axis down the
+        # wrist's last joint has room for the roll that turns the lever.
+        approach, closing = -normal, -up
+        rot = np.stack([np.cross(closing, approach), closing, approach], axis=1)
+        grasp = task.handle_grasp_position()[0].cpu().numpy()
+        self.move(grasp + self.standoff * normal, rot, OPEN)
+        self.move(grasp, rot, OPEN, settle=8)
+        self.grip(grasp, rot, CLOSED)
+
+        # Turn the lever down: positive latch angle is about -normal through the pivot.
+        pivot = task.handle_link.pose.p[0].cpu().numpy()
+        pos, r = grasp, rot
+        for angle in np.arange(1, math.ceil(self.turn_angle / self.turn_step) + 1) * self.turn_step:
+            turn = axis_rotation(-normal, min(angle, self.turn_angle))
+            pos, r = pivot + turn @ (grasp - pivot), turn @ rot
+            self.step(pos, r, CLOSED)
+        self.grip(pos, r, CLOSED, steps=6)
+
+        # Pull: the grasp turns with the door about the hinge (the frame's z axis).
+        hinge = task.hinge_axis_point()[0].cpu().numpy()
+        turned_pos, turned_rot = pos, r
+        for angle in np.arange(1, math.ceil(self.open_angle / self.pull_step) + 1) * self.pull_step:
+            swing = axis_rotation(up, min(angle, self.open_angle))
+            self.step(hinge + swing @ (turned_pos - hinge), swing @ turned_rot, CLOSED)
+        self.grip(hinge + swing @ (turned_pos - hinge), swing @ turned_rot, CLOSED, steps=6)

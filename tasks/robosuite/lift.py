@@ -10,7 +10,8 @@ import torch
 from mani_skill.utils.structs import Actor
 from mani_skill.utils.structs.pose import Pose
 
-from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
+from ..base import PSLTaskEnv, quaternion_yaw, register, render_material, yaw_quaternions
+from ..oracle import Oracle
 from .common import from_robosuite
 
 
@@ -29,6 +30,14 @@ class LiftEnv(PSLTaskEnv):
       learned policy flicked the cube 2 cm up with its fingers and "succeeded" in two steps
       (robosuite runs a fixed horizon, where a flick earns one step of reward, a lift many).
     """
+
+    paper_name = "RS-Lift"
+    suite = "robosuite"
+    description = "lift the red cube."
+    reference_plan = (("red cube", "grasp"),)
+    labels = ("red cube",)
+    paper_reply = "[(“red cube”, ”grasp”)]"
+    grasp_offset = 0.04
 
     half_size_range: ClassVar[tuple[float, float]] = (0.020, 0.022)
     spawn_half_range: ClassVar[float] = 0.03
@@ -74,3 +83,13 @@ class LiftEnv(PSLTaskEnv):
 
     def compute_normalized_dense_reward(self, obs, action, info):
         return self.compute_dense_reward(obs, action, info) / 2.25
+
+
+class LiftOracle(Oracle):
+    solves = (LiftEnv,)
+
+    def solve(self):
+        cube = self.task.cube.pose
+        pos = cube.p[0].cpu().numpy()
+        yaw = float(quaternion_yaw(cube.q)[0])
+        self.pick(pos, yaw, lift_z=0.15)

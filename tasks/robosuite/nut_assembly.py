@@ -6,12 +6,14 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
 import sapien
 import torch
 from mani_skill.utils.structs import Actor
 from mani_skill.utils.structs.pose import Pose
 
-from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
+from ..base import PSLTaskEnv, quaternion_yaw, register, render_material, yaw_quaternions
+from ..oracle import CLOSED, OPEN, Oracle, top_down
 from .common import from_robosuite, staged_progress
 
 GOLD = (0.85, 0.65, 0.15, 1.0)
@@ -62,6 +64,20 @@ class NutAssemblyBase(PSLTaskEnv):
     - every nut is within 3 cm of its peg in x and y and lower than table + 5 cm (robosuite's
       `on_peg`), and the gripper has let go of it and moved ≥ 7 cm away
     """
+
+    paper_name = "RS-NutAssembly"
+    suite = "robosuite"
+    description = ("The silver nut goes on the silver peg and the gold nut goes on the gold "
+                   "peg.")
+    reference_plan = (("silver nut", "grasp"), ("silver peg", "place"),
+                      ("gold nut", "grasp"), ("gold peg", "place"))
+    labels = ("silver nut", "silver peg", "gold nut", "gold peg")
+    paper_reply = ("[(“silver nut”, “grasp”), (“silver peg”, “place”"
+                   "),(“gold nut”, “grasp”), (“gold peg”, “place”)]")
+    grasp_part = "handle"  # robosuite's nuts are held by their handles
+    # The pegs sit at the edge of the Panda's top-down reach from ManiSkill's (lower) base: 9 cm
+    # above the peg, not the official 12.5, keeps the nut 1.5 cm clear of it.
+    place_offset = 0.09
 
     nuts: ClassVar[tuple[NutGeometry, ...]] = (SQUARE, ROUND)
     pegs: ClassVar[tuple[NutGeometry, ...]] = (SQUARE, ROUND)
@@ -220,6 +236,12 @@ class NutAssemblyEnv(NutAssemblyBase):
 class NutAssemblySquareEnv(NutAssemblyBase):
     __doc__ = NutAssemblyBase.__doc__.replace("each nut", "the gold (square) nut").replace(
         "every nut", "the gold nut")
+    paper_name = "RS-NutAssemblySquare"
+    aliases = ("RS-NutSquare", "NutSquare")
+    description = "The gold nut goes on the gold peg."
+    reference_plan = (("gold nut", "grasp"), ("gold peg", "place"))
+    labels = ("gold nut", "gold peg", "silver peg")
+    paper_reply = "[(“gold nut”, “grasp”), (“gold peg”, “place”)]"
     nuts = (SQUARE,)
 
 
@@ -227,4 +249,55 @@ class NutAssemblySquareEnv(NutAssemblyBase):
 class NutAssemblyRoundEnv(NutAssemblyBase):
     __doc__ = NutAssemblyBase.__doc__.replace("each nut", "the silver (round) nut").replace(
         "every nut", "the silver nut")
+    paper_name = "RS-NutAssemblyRound"
+    aliases = ("RS-NutRound", "NutRound")
+    description = "The silver nut goes on the silver peg."
+    reference_plan = (("silver nut", "grasp"), ("silver peg", "place"))
+    labels = ("silver nut", "silver peg", "gold peg")
+    paper_reply = "[(“silver nut”, “grasp”), (“silver peg”, “place”)]"
     nuts = (ROUND,)
+
+
+class NutAssemblyOracle(Oracle):
+    solves = (NutAssemblyBase,)
+    carry_clearance: ClassVar[float] = 0.05  # nut bottom above the peg top while carrying
+    release_height: ClassVar[float] = 0.025  # nut centre above the peg top at release
+
+    def solve(self):
+        for geo in self.task.nuts:
+            self.place_nut(geo)
+
+    def place_nut(self, geo):
+        task = self.task
+        nut = task.nut_actors[geo.key]
+        handle = task.handle_position(geo.key)[0].cpu().numpy()
+        nut_yaw = float(quaternion_yaw(nut.pose.q)[0])
+        carry_z = task.peg_top + geo.thickness / 2 + self.carry_clearance
+        self.pick(handle, nut_yaw + math.pi / 2, lift_z=carry_z + 0.02)
+
+        # The nut is now rigid in the hand: express it in the TCP frame, then choose a TCP pose
+        # that puts the nut's centre over the peg (square nuts also turn square to the peg).
+        tcp_p, tcp_r = self.tcp()
+        nut_p = nut.pose.p[0].cpu().numpy()
+        nut_yaw = float(quaternion_yaw(nut.pose.q)[0])
+        offset = tcp_r.T @ (nut_p - tcp_p)
+        # Pegs sit near the edge of the Panda's reach: turn the nut so its handle (where the
+        # TCP is) points back toward the robot, keeping square nuts square to their peg.
+        turn = (math.pi - nut_yaw + math.pi) % (2 * math.pi) - math.pi
+        closing = self.tcp_closing_yaw() + turn
+        new_rot = top_down(closing)
+        peg = task.peg_position(geo.key)[0].cpu().numpy()
+        target_nut = np.r_[peg[:2], carry_z]
+        self.move(target_nut - new_rot @ offset, new_rot, CLOSED, settle=10)
+        # Correct residual error once with the measured nut pose.
+        nut_p = nut.pose.p[0].cpu().numpy()
+        tcp_p, _ = self.tcp()
+        self.move(tcp_p + np.r_[peg[:2] - nut_p[:2], 0.0], new_rot, CLOSED, settle=6)
+        tcp_p, _ = self.tcp()
+        drop = task.peg_top + self.release_height - nut.pose.p[0, 2].item()
+        self.move(tcp_p + [0, 0, drop], new_rot, CLOSED, settle=6)
+        tcp_p, _ = self.tcp()
+        self.grip(tcp_p, new_rot, OPEN, steps=10)
+        self.move(tcp_p + [0, 0, 0.1], new_rot, OPEN, settle=15)
+        # Unwind the wrist before the next nut, so its turn stays inside joint 7's range.
+        self.move(tcp_p + [0, 0, 0.1], top_down(0.0), OPEN, settle=5)

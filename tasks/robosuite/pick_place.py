@@ -6,12 +6,14 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
 import sapien
 import torch
 from mani_skill.utils.structs import Actor
 from mani_skill.utils.structs.pose import Pose
 
-from ..base import PSLTaskEnv, register, render_material, yaw_quaternions
+from ..base import PSLTaskEnv, quaternion_yaw, register, render_material, yaw_quaternions
+from ..oracle import CLOSED, OPEN, Oracle, nearest_yaw, top_down
 from .common import staged_progress
 
 ROBOSUITE_BINS_BASE = (-0.5, -0.1)
@@ -108,6 +110,8 @@ class PickPlaceBase(PSLTaskEnv):
     """
 
     items: ClassVar[tuple[Item, ...]] = (CAN,)
+    suite = "robosuite"
+    grasp_offset = 0.08
     source_bin_xy: ClassVar[tuple[float, float]] = bins_from_robosuite(0.1, -0.25)
     target_bin_xy: ClassVar[tuple[float, float]] = bins_from_robosuite(0.1, 0.28)
     floor_half: ClassVar[tuple[float, float, float]] = (0.2, 0.25, 0.02)
@@ -129,6 +133,27 @@ class PickPlaceBase(PSLTaskEnv):
     global_camera_eyes = {"global_left": (0.0, 0.5, 1.2), "global_right": (0.3, -0.4, 0.9)}
     global_camera_target = (-0.085, 0.045, 0.0)
     global_camera_fov = 1.1
+
+    def __init_subclass__(cls, **kwargs):
+        """Every PickPlace task's labels: its items and the four quadrants; its names: the
+        paper's `RS-PickPlaceCan` and the short `Can`, `RS-Can`."""
+        super().__init_subclass__(**kwargs)
+        cls.labels = (*(item.label for item in cls.items), *sorted(COMPARTMENT_LABELS.values()))
+        # The paper's GPT-4 plans take the items in `items` order.
+        cls.reference_plan = tuple(step for item in cls.items
+                                   for step in ((item.label, "grasp"), (item.bin_label, "place")))
+        short = cls.__name__.removesuffix("Env").removeprefix("PickPlace")
+        cls.paper_name = f"RS-PickPlace{short}"
+        cls.aliases = (short, f"RS-{short}")
+
+    def condition_params(self):
+        """A place is inside its compartment: robosuite's `not_in_bin` (inside the quadrant,
+        centre between the floor's mid-plane and `placed_height` above it), measured from
+        the compartment's estimate, the centre of its floor plate."""
+        plate_z = self.floor_top - self.compartment_plate / 2
+        return {"place": {"xy_box": [self.floor_half[0] / 2, self.floor_half[1] / 2],
+                          "dz_min": self.bin_z - plate_z,
+                          "dz_max": self.bin_z + self.placed_height - plate_z}}
 
     @property
     def bin_z(self) -> float:
@@ -316,34 +341,173 @@ def _single(item: Item) -> str:
 @register("PickPlaceCan-v1", max_episode_steps=250)
 class PickPlaceCanEnv(PickPlaceBase):
     __doc__ = _single(CAN)
+    description = "can goes into bin 1."
+    paper_reply = "[(“can”, “grasp”), (“bin 1”, “place”)])"
     items = (CAN,)
 
 
 @register("PickPlaceMilk-v1", max_episode_steps=250)
 class PickPlaceMilkEnv(PickPlaceBase):
     __doc__ = _single(MILK)
+    description = "milk goes into bin 2."
+    paper_reply = "[(“milk”, “grasp”), (“bin 2”, “place”)])"
     items = (MILK,)
 
 
 @register("PickPlaceCereal-v1", max_episode_steps=250)
 class PickPlaceCerealEnv(PickPlaceBase):
     __doc__ = _single(CEREAL)
+    description = "cereal goes into bin 3."
+    paper_reply = "[(“cereal”, “grasp”), (“bin 3”, “place”)])"
     items = (CEREAL,)
 
 
 @register("PickPlaceBread-v1", max_episode_steps=250)
 class PickPlaceBreadEnv(PickPlaceBase):
     __doc__ = _single(BREAD)
+    description = "bread slice goes into bin 4."
+    paper_reply = "[(“bread slice”, “grasp”), (“bin 4”, ”place”)])"
     items = (BREAD,)
 
 
 @register("PickPlaceCanBread-v1", max_episode_steps=500)
 class PickPlaceCanBreadEnv(PickPlaceBase):
     __doc__ = PickPlaceBase.__doc__
+    description = "can goes into bin 1, bread slice in bin 4."
+    paper_reply = ("[(“can”, “grasp”), (“bin 1”, “place”), (“bread slice”, ”grasp”), "
+                   "(“bin 4”, ”place”)])")
     items = (CAN, BREAD)
 
 
 @register("PickPlaceCerealMilk-v1", max_episode_steps=500)
 class PickPlaceCerealMilkEnv(PickPlaceBase):
     __doc__ = PickPlaceBase.__doc__
+    description = "milk goes into in bin 2, cereal in bin 3."
+    paper_reply = ("[(“cereal”, “grasp”), (“bin 3”, “place”), (“milk”, “grasp”), "
+                   "(“bin 2”, “place”)])")
     items = (CEREAL, MILK)
+
+
+class PickPlaceOracle(Oracle):
+    """Top-down grasp of each item in plan order, carried over the bin walls into its quadrant.
+
+    The wrist's roll is kept near where the reset pose has it relative to the arm's heading: the
+    grasp yaw is the symmetry-equivalent yaw nearest that which keeps the hand clear of the bin's
+    walls and the other items, and the item turns with the arm on the way over, so the last joint
+    never runs into its limit."""
+
+    solves = (PickPlaceBase,)
+    grasp_depth: ClassVar[float] = 0.025  # TCP below the item's top
+    floor_clearance: ClassVar[float] = 0.018  # lowest TCP height above the bin floor
+    carry_clearance: ClassVar[float] = 0.04  # item bottom above walls and placed items
+    release_gap: ClassVar[float] = 0.008  # item bottom above the floor at release
+    hover: ClassVar[float] = 0.06
+    # The Panda hand in the TCP frame (ManiSkill's collision shapes): the palm is 0.208 m along
+    # the closing axis, 0.064 m across, its underside 0.037 m above the TCP; open fingers span
+    # 0.04-0.066 m out along the closing axis and reach 0.01 m below it.
+    palm_half: ClassVar[tuple[float, float]] = (0.104, 0.032)
+    palm_above_tcp: ClassVar[float] = 0.037
+    finger_out: ClassVar[float] = 0.053
+    finger_radius: ClassVar[float] = 0.017
+    finger_below_tcp: ClassVar[float] = 0.01
+    max_opening: ClassVar[float] = 0.07  # widest item side a grasp closes across
+    safe_gap: ClassVar[float] = 0.01
+
+    def solve(self):
+        self.rest_yaw = self.tcp_closing_yaw() - self.heading(self.tcp()[0])
+        for item in self.task.items:
+            self.place(item)
+
+    def heading(self, pos: np.ndarray) -> float:
+        return math.atan2(pos[1] - self.base[1], pos[0] - self.base[0])
+
+    def carry_height(self, item) -> float:
+        """Lowest item-centre height that clears the walls and every other item."""
+        task = self.task
+        top = task.wall_top
+        for other in task.items:
+            if other is not item:
+                top = max(top, task.item_actors[other.key].pose.p[0, 2].item()
+                          + other.half_size[2])
+        return top + self.carry_clearance + item.half_size[2]
+
+    def clearance(self, item, xy: np.ndarray, tcp_z: float, closing: float) -> float:
+        """Smallest gap (m) between the open hand at a grasp pose and the source bin's walls or
+        the other items, counting only what reaches the hand's height."""
+        task = self.task
+        along = np.array([math.cos(closing), math.sin(closing)])
+        across = np.array([-along[1], along[0]])
+        gaps = [1.0]
+        palm_z = tcp_z + self.palm_above_tcp
+        if palm_z < task.wall_top + self.safe_gap:
+            extent = np.abs(along) * self.palm_half[0] + np.abs(across) * self.palm_half[1]
+            inner = np.array(task.floor_half[:2]) - task.wall_half_thickness
+            gaps += list(inner - np.abs(xy - np.array(task.source_bin_xy)) - extent)
+        for other in task.items:
+            if other is item:
+                continue
+            pose = task.item_actors[other.key].pose.p[0].cpu().numpy()
+            top, rel = pose[2] + other.half_size[2], pose[:2] - xy
+            if tcp_z - self.finger_below_tcp < top:
+                for side in (1, -1):
+                    gaps.append(np.linalg.norm(rel - side * self.finger_out * along)
+                                - other.footprint_radius - self.finger_radius)
+            if palm_z < top:
+                off = np.abs([rel @ along, rel @ across]) - np.array(self.palm_half)
+                gaps.append(np.linalg.norm(np.maximum(off, 0)) - other.footprint_radius)
+        return min(gaps)
+
+    def grasp_yaw(self, item, xy: np.ndarray, yaw: float, tcp_z: float) -> float:
+        """The closing yaw nearest the wrist's rest roll among those that fit the item and keep
+        the hand clear (the clearest one if none is)."""
+        preferred = self.rest_yaw + self.heading(xy)
+        if item.shape == "cylinder":
+            base, period = preferred, math.pi / 8
+        else:  # across the item's short side (its y), or either side if both fit the fingers
+            base = yaw + math.pi / 2
+            fits = 2 * max(item.half_size[:2]) <= self.max_opening
+            period = math.pi / 2 if fits else math.pi
+        base = nearest_yaw(base, preferred, period)
+        candidates = [base + k * period for k in range(-8, 9)
+                      if abs(base + k * period - preferred) <= math.pi / 2 + 1e-6]
+        scored = [(self.clearance(item, xy, tcp_z, c), c) for c in candidates]
+        safe = [c for gap, c in scored if gap >= self.safe_gap]
+        if safe:
+            return min(safe, key=lambda c: abs(c - preferred))
+        return max(scored)[1]
+
+    def place(self, item):
+        task = self.task
+        actor = task.item_actors[item.key]
+        pos = actor.pose.p[0].cpu().numpy()
+        yaw = float(quaternion_yaw(actor.pose.q)[0])
+        grasp_z = max(pos[2] + item.half_size[2] - self.grasp_depth,
+                      task.floor_top + self.floor_clearance)
+        grasp = np.r_[pos[:2], grasp_z]
+        rot = top_down(self.grasp_yaw(item, pos[:2], yaw, grasp_z))
+        carry_tcp = self.carry_height(item) + grasp_z - pos[2]
+
+        tcp, _ = self.tcp()
+        self.move(np.r_[tcp[:2], max(tcp[2], carry_tcp)], self.tcp()[1], self.gripper)
+        self.move(np.r_[grasp[:2], max(carry_tcp, grasp_z + self.hover)], rot, OPEN)
+        self.move(grasp, rot, OPEN, settle=8)
+        self.grip(grasp, rot, CLOSED)
+        self.move(np.r_[grasp[:2], carry_tcp], rot, CLOSED)
+
+        # The item is rigid in the hand now: put its centre over the quadrant's centre.
+        tcp_p, tcp_r = self.tcp()
+        offset = tcp_r.T @ (actor.pose.p[0].cpu().numpy() - tcp_p)
+        target = task.compartment_center(item.compartment).cpu().numpy()
+        turn = self.heading(np.r_[target, 0.0]) - self.heading(tcp_p)
+        new_rot = top_down(self.tcp_closing_yaw() + turn)
+        carry_item = np.r_[target, self.carry_height(item)]
+        self.move(carry_item - new_rot @ offset, new_rot, CLOSED, settle=8)
+        item_p = actor.pose.p[0].cpu().numpy()
+        tcp_p, _ = self.tcp()
+        # Lower until the item nearly touches the floor, the palm staying above the walls.
+        release = task.floor_top + item.half_size[2] + self.release_gap - item_p[2]
+        release = max(tcp_p[2] + release, task.wall_top + self.safe_gap - self.palm_above_tcp)
+        self.move(np.r_[tcp_p[:2] + target - item_p[:2], release], new_rot, CLOSED, settle=6)
+        tcp_p, _ = self.tcp()
+        self.grip(tcp_p, new_rot, OPEN, steps=10)
+        self.move(np.r_[tcp_p[:2], carry_tcp], new_rot, OPEN, settle=4)

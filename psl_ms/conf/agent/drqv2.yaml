@@ -15,7 +15,6 @@ stddev_clip: 0.3
 aug_pad: 4              # random shift of up to 4 pixels
 channels_last: true     # conv layout; numerics unchanged
 reuse_cpu_memory: true  # glibc keeps freed blocks: no page faults per update on CPU
-torch_threads: null     # null: torch's default (all cores); 1 helps on a busy 2-core box
 # replay
 frame_stack: 3
 nstep: 3

@@ -1,7 +1,10 @@
 # Sequencing module (paper §3.3, Appendix C).
 
+estimates: sim                 # sim (privileged, fast) | vision (the global RGB-D cameras)
+
 motion:
-  mode: plan                   # plan (IK → OMPL AIT* → pd_joint_pos) | teleport (IK → set joints)
+  mode: teleport               # teleport (IK → set joints; the official code's training default)
+                               # | plan (IK → OMPL AIT* on the camera cloud → pd_joint_pos)
   planning_time: 2.0           # s, bound on one AIT* search (official code: 20)
   simplify_time: 0.02          # s, one reduce/shortcut pass after the first solution
   stop_on_first_solution: true # AIT* is anytime; the first solution, simplified, is what we use
@@ -25,18 +28,10 @@ motion:
   start_lift_max: 0.10         # m, start in collision: lift the TCP this far at most
   settle_steps: 30             # control steps allowed after the last waypoint
   joint_tolerance: 0.02        # rad, execution reached its goal
-  grasp_offset: {default: 0.03, NutAssembly: 0.03, NutAssemblySquare: 0.03,
-                 NutAssemblyRound: 0.03, Lift: 0.04, Door: 0.1, PickPlaceCan: 0.08,
-                 PickPlaceMilk: 0.08, PickPlaceCereal: 0.08, PickPlaceBread: 0.08,
-                 PickPlaceCanBread: 0.08, PickPlaceCerealMilk: 0.08}  # m TCP above estimate
-  # m above a place target: the official 0.125, except over the pegs, which sit at the edge of
-  # the Panda's top-down reach from ManiSkill's (lower) base: 0.09 keeps the nut 1.5 cm clear.
-  place_offset: {default: 0.125, NutAssembly: 0.09, NutAssemblySquare: 0.09,
-                 NutAssemblyRound: 0.09}
-  # Where a grasp closes: centre (over the estimate) or handle (the narrow end of the object's
-  # points, or the task's grasp site with sim estimates): robosuite's nuts are held by handles.
-  grasp_part: {default: centre, NutAssembly: handle, NutAssemblySquare: handle,
-               NutAssemblyRound: handle}
+  # How the task's objects are approached; null: the task's own (PSLTaskEnv.grasp_offset, ...).
+  grasp_offset: null           # m TCP above the point where a grasp closes
+  place_offset: null           # m TCP above a place target
+  grasp_part: null             # centre (over the estimate) | handle (the narrow end of its points)
   handle_slab: 0.025           # m, depth of each end's slab compared for a handle
   handle_inset: 0.018          # m in from the handle's tip: fingers clear of the nut's ring
   device: cpu
@@ -61,8 +56,7 @@ perception:
     # backend=model keys: detector_path (OWL-ViT/OWLv2 dir), sam_path (SAM dir or null),
     # box_threshold, robot_prompt, prompts {label: text}, clean_masks
 
-conditions:
-  source: vision               # vision (from the global cameras) | sim (simulator truth)
+conditions:                    # defaults; the top-level `conditions=` says sim or vision
   grasp: {min_rise: 0.01, cage_margin: 0.005, cage_lateral: 0.03, cage_palm_depth: 0.04,
           min_caged_points: 3, tight_tol: 0.015}
   place: {xy_tol: 0.03, xy_box: null, dz_min: -0.10, dz_max: 0.05, require_release: true}
@@ -71,12 +65,6 @@ conditions:
   close: {threshold: 0.1}
   turn: {threshold: 0.5}
 
-# Per-task stage-condition thresholds, from each task's success check: {task prefix: {condition:
-# params}}, the longest matching prefix of the short name wins.
-stage_params:
-  PickPlace:
-    # inside the compartment: robosuite's centre between the floor's mid-plane and 10 cm
-    # above it, measured from the compartment's floor plate (its top 5 mm, z 0.0375)
-    place: {xy_box: [0.1, 0.125], dz_min: -0.0175, dz_max: 0.0825}
-  Door:
-    grasp: {min_rise: null}    # the latch handle turns when held; it never rises
+# This run's stage-condition thresholds over the task's own (`condition_params()`, derived from
+# its geometry) and the defaults above: {condition: {param: value}}.
+stage_params: {}

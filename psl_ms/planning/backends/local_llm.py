@@ -20,15 +20,26 @@ on its own gives the ids of the whole reply: scores are those of the text the ba
 and :func:`plan_ids` gives the fine-tuning the same pieces. The model is loaded once per process;
 the key/value cache of the shared chat prefix (system message, worked examples) is kept across
 plans.
+
+Reading the GGUF (de-quantizing it, building its tokenizer, merging the adapter) takes 25-70 s
+on a busy 2-core box, so the first load writes the result, adapter merged in, as fp32
+safetensors (with the tokenizer) under the model cache (:func:`model_cache_dir`), and later
+loads map that file in 0.5-4 s. fp32 because that is what the GGUF path computes: the weights,
+hence the plans, are the same bit for bit.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.metadata
 import importlib.util
+import json
 import logging
+import os
 import re
+import shutil
+import tempfile
 import threading
 import time
 import warnings
@@ -88,6 +99,11 @@ class LocalConfig:
     toward the last one named."""
     joint: bool = False
     """Score label and condition together as one string, rather than label, then condition."""
+    model_cache: str | None = "auto"
+    """Where the de-quantized model (adapter merged) is kept after its first load, so later
+    processes load in about a second: "auto" is $PSL_MS_MODEL_CACHE, else
+    $XDG_CACHE_HOME/psl_ms/models, else ~/.cache/psl_ms/models; or a folder; null reads
+    the GGUF every time. Weights and plans are identical either way."""
 
 
 EXAMPLES: tuple[tuple[str, str, str], ...] = (
@@ -191,44 +207,177 @@ def _require_runtime() -> None:
         raise BackendUnavailable(f"the local planner needs {', '.join(missing)}: {INSTALL_HINT}")
 
 
-class _Loaded:
-    """Tokenizer + model (with its adapter merged in), loaded once per (file, device, adapter)
-    and shared by every backend instance."""
+MODEL_CACHE_VERSION = 1
+"""Bumped when what a converted model folder holds, or how it is made, changes."""
+MANIFEST = "psl_ms_model.json"
 
-    def __init__(self, gguf: Path, device: str, adapter: Path | None = None):
-        import torch
-        from transformers import AutoModelForCausalLM, AutoTokenizer
+
+def model_cache_dir(path: str | None = "auto") -> Path | None:
+    """The model cache's root: `path`, else (for "auto") $PSL_MS_MODEL_CACHE, else
+    $XDG_CACHE_HOME/psl_ms/models, else ~/.cache/psl_ms/models; None: no cache."""
+    if path is None or path is False:
+        return None
+    if str(path) == "auto":
+        path = os.environ.get("PSL_MS_MODEL_CACHE") or os.path.join(
+            os.environ.get("XDG_CACHE_HOME") or "~/.cache", "psl_ms", "models")
+    return Path(os.path.expandvars(str(path))).expanduser()
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _versions() -> dict[str, str]:
+    """What the conversion's numbers depend on besides the files."""
+    out = {}
+    for dist in ("transformers", "torch", "gguf", "peft", "safetensors"):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = ""
+    return out
+
+
+def converted_source(gguf: Path, adapter: Path | None) -> dict:
+    """What a converted model is made from: the files' digests and the library versions."""
+    source = {"version": MODEL_CACHE_VERSION, "gguf": gguf.name, "gguf_sha256": _sha256(gguf),
+              "adapter": None, "libraries": _versions()}
+    if adapter is not None:
+        source["adapter"] = {name: _sha256(adapter / name) for name in
+                             ("adapter_config.json", "adapter_model.safetensors")}
+    return source
+
+
+def converted_path(root: Path, source: dict) -> Path:
+    """The folder in `root` that holds the model converted from `source`."""
+    key = hashlib.sha256(json.dumps(source, sort_keys=True).encode()).hexdigest()[:24]
+    return root / f"{Path(source['gguf']).stem}-{key}"
+
+
+class _Quiet:
+    """transformers' notices and progress bars off while loading (the GGUF tokenizer's "legacy
+    behaviour" notice, the de-quantization bar, which ignores the global switch)."""
+
+    def __enter__(self):
         from transformers import modeling_gguf_pytorch_utils as gguf_utils
         from transformers.utils import logging as hf_logging
 
-        t0 = time.perf_counter()
-        verbosity, bars = hf_logging.get_verbosity(), hf_logging.is_progress_bar_enabled()
-        hf_logging.set_verbosity_error()  # the GGUF tokenizer's "legacy behaviour" notice
+        self.verbosity, self.bars = hf_logging.get_verbosity(), hf_logging.is_progress_bar_enabled()
+        hf_logging.set_verbosity_error()
         hf_logging.disable_progress_bar()
-        bar = getattr(gguf_utils, "tqdm", None)  # the de-quantization bar ignores the above
-        if bar is not None:
-            gguf_utils.tqdm = functools.partial(bar, disable=True)
-        try:
+        self.gguf_utils, self.bar = gguf_utils, getattr(gguf_utils, "tqdm", None)
+        if self.bar is not None:
+            gguf_utils.tqdm = functools.partial(self.bar, disable=True)
+        return self
+
+    def __exit__(self, *exc):
+        from transformers.utils import logging as hf_logging
+
+        if self.bar is not None:
+            self.gguf_utils.tqdm = self.bar
+        hf_logging.set_verbosity(self.verbosity)
+        if self.bars:
+            hf_logging.enable_progress_bar()
+        return False
+
+
+class _Loaded:
+    """Tokenizer + model (with its adapter merged in), loaded once per (file, device, adapter)
+    and shared by every backend instance. `cache` is a model cache root (see
+    :func:`model_cache_dir`): read from it when it holds this conversion, else written to it."""
+
+    def __init__(self, gguf: Path, device: str, adapter: Path | None = None,
+                 cache: str | os.PathLike | None = None):
+        import torch
+
+        t0 = time.perf_counter()
+        root = model_cache_dir(cache)
+        folder, source = None, None
+        self.source = "gguf"
+        if root is not None:
+            source = converted_source(gguf, adapter)
+            folder = converted_path(root, source)
+            if (folder / MANIFEST).is_file():
+                try:
+                    self._read_converted(folder, device)
+                    self.source = "cache"
+                except Exception as e:  # a damaged folder: convert again, replace it
+                    log.warning("converted model in %s unreadable (%s: %s); reading %s",
+                                folder, type(e).__name__, e, gguf.name)
+                    shutil.rmtree(folder, ignore_errors=True)
+        if self.source == "gguf":
+            self._read_gguf(gguf, device, adapter)
+        self.device = torch.device(device)
+        self.end_id = self.tokenizer.convert_tokens_to_ids("<|im_end|>")
+        self.seconds = time.perf_counter() - t0
+        self._prefixes: dict[str, tuple] = {}
+        log.info("loaded %s on %s from %s in %.1f s", gguf.name, device,
+                 folder if self.source == "cache" else gguf, self.seconds)
+        if folder is not None and self.source == "gguf":
+            self._write_converted(folder, source, gguf, adapter)
+
+    def _read_gguf(self, gguf: Path, device: str, adapter: Path | None) -> None:
+        import torch
+        from transformers import AutoModelForCausalLM, AutoTokenizer
+
+        with _Quiet():
             self.tokenizer = AutoTokenizer.from_pretrained(gguf.parent, gguf_file=gguf.name)
             self.model = AutoModelForCausalLM.from_pretrained(
                 gguf.parent, gguf_file=gguf.name, torch_dtype=torch.float32).to(device).eval()
-        finally:
-            if bar is not None:
-                gguf_utils.tqdm = bar
-            hf_logging.set_verbosity(verbosity)
-            if bars:
-                hf_logging.enable_progress_bar()
         if adapter is not None:  # LoRA merged into the weights: decoding costs what it did
             with warnings.catch_warnings():  # peft's notice that transformers 4 is deprecated
                 warnings.simplefilter("ignore", FutureWarning)
                 from peft import PeftModel
 
             self.model = PeftModel.from_pretrained(self.model, adapter).merge_and_unload().eval()
-        self.device = torch.device(device)
-        self.end_id = self.tokenizer.convert_tokens_to_ids("<|im_end|>")
-        self.seconds = time.perf_counter() - t0
-        self._prefixes: dict[str, tuple] = {}
-        log.info("loaded %s on %s in %.1f s", gguf.name, device, self.seconds)
+
+    def _read_converted(self, folder: Path, device: str) -> None:
+        import torch
+        from transformers import AutoModelForCausalLM, AutoTokenizer
+
+        with _Quiet():
+            self.tokenizer = AutoTokenizer.from_pretrained(folder)
+            # mapped from the file, not copied: pages come from the OS cache as decoding
+            # reads them (copying them up front cost 2-3 s and decoded no faster)
+            self.model = AutoModelForCausalLM.from_pretrained(
+                folder, torch_dtype=torch.float32).to(device).eval()
+
+    def _write_converted(self, folder: Path, source: dict, gguf: Path,
+                         adapter: Path | None) -> None:
+        """The loaded model and tokenizer into `folder`, atomically: built in a temporary
+        folder beside it and renamed, so a reader sees all of it or none. A failure (disk
+        full, read-only home) costs the speed-up, never the plan."""
+        t0 = time.perf_counter()
+        tmp = None
+        try:
+            folder.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(dir=folder.parent, prefix=f".{folder.name}."))
+            with _Quiet():
+                self.model.save_pretrained(tmp, safe_serialization=True)
+                self.tokenizer.save_pretrained(tmp)
+            manifest = source | {
+                "gguf_path": str(gguf), "adapter_path": adapter and str(adapter),
+                "dtype": "float32", "created": time.time()}
+            (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1))
+            try:
+                os.rename(tmp, folder)
+            except OSError:  # another process got there first: theirs is the same
+                if (folder / MANIFEST).is_file():
+                    return
+                shutil.rmtree(folder)  # a leftover without its manifest: ours replaces it
+                os.rename(tmp, folder)
+            tmp = None
+            log.info("wrote the converted model to %s in %.1f s", folder,
+                     time.perf_counter() - t0)
+        except OSError as e:
+            log.warning("could not keep the converted model in %s: %s", folder, e)
+        finally:
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
 
     def encode(self, text: str) -> list[int]:
         return self.tokenizer.encode(text, add_special_tokens=False)
@@ -261,11 +410,14 @@ _MODELS: dict[tuple[str, str, str], _Loaded] = {}
 _LOCK = threading.Lock()
 
 
-def load(gguf: Path, device: str = "cpu", adapter: Path | None = None) -> _Loaded:
+def load(gguf: Path, device: str = "cpu", adapter: Path | None = None,
+         cache: str | os.PathLike | None = "auto") -> _Loaded:
+    """The model, once per process; `cache`: the converted-model cache (see
+    :func:`model_cache_dir`), None to read the GGUF every time."""
     key = (str(gguf.resolve()), device, str(adapter and adapter.resolve()))
     with _LOCK:
         if key not in _MODELS:
-            _MODELS[key] = _Loaded(gguf, device, adapter)
+            _MODELS[key] = _Loaded(gguf, device, adapter, cache=cache)
         return _MODELS[key]
 
 
@@ -311,7 +463,7 @@ class LocalBackend:
         for label in request.labels:
             if any(c in label for c in "\"()[]\n"):
                 raise ValueError(f"label {label!r} cannot appear inside the plan grammar")
-        lm = load(self.gguf, self.cfg.device, self.adapter)
+        lm = load(self.gguf, self.cfg.device, self.adapter, cache=self.cfg.model_cache)
         threads = torch.get_num_threads()
         if self.cfg.threads:
             torch.set_num_threads(self.cfg.threads)

@@ -1,8 +1,11 @@
 """Any OpenAI-compatible chat-completions server (OpenAI, vLLM, Ollama, llama.cpp server).
 
 Retries are ours, not the client's, so the bound and the backoff are explicit and logged; only
-failures a retry can fix are retried (5xx, 429, connection errors, timeouts). The key comes from an
-environment variable named in the config and is never logged or stored.
+failures a retry can fix are retried (5xx, 429, connection errors, timeouts). All tries together,
+backoff included, end within `deadline_s` (55 s by default): each try's timeout is cut to the
+time left, so a hung endpoint gives its error, or hands over to the next backend of the chain,
+within a minute. The key comes from an environment variable named in the config and is never
+logged or stored.
 """
 
 from __future__ import annotations
@@ -23,9 +26,15 @@ class OpenAIConfig:
     """None: the client's default (OPENAI_BASE_URL, else api.openai.com)."""
     model: str = "gpt-4"
     api_key_env: str = "OPENAI_API_KEY"
-    timeout_s: float = 60.0
+    timeout_s: float = 55.0
+    """One try's limit on connecting and on each read (the httpx timeout), cut to the time
+    left of `deadline_s`. As long as the deadline: a slow server (a CPU-bound Ollama) may use
+    it all for one reply; a hung one is not tried again."""
     max_retries: int = 3
     backoff_s: float = 1.0
+    deadline_s: float = 55.0
+    """All tries and the waits between them end within this many seconds: a hung endpoint
+    fails after one 55 s try; refusals and 5xx are retried (1 + 2 + 4 s backoff) inside it."""
     temperature: float = 0.0
     max_tokens: int = 256
 
@@ -55,7 +64,9 @@ class OpenAIBackend:
 
     @property
     def endpoint(self) -> str:
-        return str(self._client.base_url)
+        """The server's base URL as the client resolved it (config, else $OPENAI_BASE_URL,
+        else api.openai.com), without a trailing slash: part of the cache key."""
+        return str(self._client.base_url).rstrip("/")
 
     def cache_extra(self, request: PlanRequest) -> str:
         return f"temperature={self.cfg.temperature}"
@@ -64,20 +75,30 @@ class OpenAIBackend:
         errors = self._openai
         retryable = (errors.APIConnectionError, errors.InternalServerError, errors.RateLimitError)
         attempts = self.cfg.max_retries + 1
+        start = time.monotonic()
         for attempt in range(attempts):
+            left = self.cfg.deadline_s - (time.monotonic() - start)
             try:
                 reply = self._client.chat.completions.create(
                     model=self.cfg.model,
                     messages=[{"role": "user", "content": request.prompt}],
                     temperature=self.cfg.temperature,
                     max_tokens=self.cfg.max_tokens,
+                    timeout=max(0.01, min(self.cfg.timeout_s, left)),
                 )
             except retryable as e:
+                spent = time.monotonic() - start
+                wait = self.cfg.backoff_s * 2**attempt
+                last = f"{type(e).__name__}: {e}"
                 if attempt + 1 == attempts:
                     raise BackendUnavailable(
-                        f"{self.endpoint} ({self.cfg.model}) failed {attempts} times; last: "
-                        f"{type(e).__name__}: {e}") from e
-                wait = self.cfg.backoff_s * 2**attempt
+                        f"{self.endpoint} ({self.cfg.model}) failed {attempts} times in "
+                        f"{spent:.1f} s; last: {last}") from e
+                if spent + wait + 0.05 >= self.cfg.deadline_s:
+                    raise BackendUnavailable(
+                        f"{self.endpoint} ({self.cfg.model}) gave no reply within the "
+                        f"{self.cfg.deadline_s:g} s deadline (planner.openai.deadline_s; "
+                        f"{attempt + 1} tries); last: {last}") from e
                 log.warning("planner endpoint %s: %s; retry %d/%d in %.1f s", self.endpoint,
                             type(e).__name__, attempt + 1, self.cfg.max_retries, wait)
                 time.sleep(wait)

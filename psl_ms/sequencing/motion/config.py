@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from psl_ms.sequencing.configs import config_kwargs
+from psl_ms.tasks.base import PSLTaskEnv
 
 
 @dataclass
 class MotionConfig:
-    mode: str = "plan"
-    """`plan` (IK → OMPL AIT* → joint-position controller) or `teleport` (IK → set joints)."""
+    mode: str = "teleport"
+    """`teleport` (IK → set joints; the official code's training default) or `plan` (IK → OMPL
+    AIT* on the camera cloud → joint-position controller; the paper's full Seq module)."""
     planning_time: float = 2.0
     """Upper bound (s) on one AIT* search; the official code allows 20 s."""
     simplify_time: float = 0.02
@@ -55,12 +57,18 @@ class MotionConfig:
     settle_steps: int = 30
     joint_tolerance: float = 0.02
     """Execution ends when every arm joint is this close (rad) to the goal, or after settling."""
-    grasp_offset: dict = field(default_factory=lambda: {"default": 0.03})
-    """Height (m) of the TCP above a grasp estimate, per task (short name) with a default."""
-    place_offset: dict = field(default_factory=lambda: {"default": 0.125})
-    grasp_part: dict = field(default_factory=lambda: {"default": "centre"})
-    """Where a grasp closes, per task: `centre` (over the estimate) or `handle` (a narrow part
-    at one end of the object's principal axis, e.g. a nut's handle)."""
+    grasp_offset: float | None = None
+    """Height (m) of the TCP above a grasp estimate; None: the task's
+    (`PSLTaskEnv.grasp_offset`)."""
+    place_offset: float | None = None
+    """Height (m) of the TCP above a place target; None: the task's."""
+    grasp_part: str | None = None
+    """Where a grasp closes: `centre` (over the estimate) or `handle` (a narrow part at one end
+    of the object's principal axis, e.g. a nut's handle); None: the task's."""
+    grasp_approach: float = 0.06
+    """m: a planned grasp first goes this far above its target with the target an obstacle,
+    then down to it (the target allowed), so the path does not sweep the fingers through the
+    object (a tall box is knocked over); 0: plan straight to the target."""
     handle_slab: float = 0.025
     """Depth (m) of each end's slab compared when looking for a handle."""
     handle_inset: float = 0.018
@@ -78,22 +86,21 @@ class MotionConfig:
         if isinstance(cfg, cls):
             return cfg
         kw = config_kwargs(cls, cfg, "motion")
-        if kw.get("mode", "plan") not in ("plan", "teleport"):
+        if kw.get("mode", "teleport") not in ("plan", "teleport"):
             raise ValueError(f"motion.mode must be plan or teleport, not {kw['mode']!r}")
-        bad = set((kw.get("grasp_part") or {}).values()) - {"centre", "handle"}
-        if bad:
-            raise ValueError(f"motion.grasp_part values must be centre or handle, not {bad}")
-        for key in ("grasp_offset", "place_offset", "grasp_part"):
-            if key in kw:
-                kw[key] = {"default": cls.__dataclass_fields__[key].default_factory()["default"],
-                           **dict(kw[key])}
+        if kw.get("grasp_part") not in (None, "centre", "handle"):
+            raise ValueError(f"motion.grasp_part must be centre or handle, not "
+                             f"{kw['grasp_part']!r}")
         return cls(**kw)
 
-    def offset(self, kind: str, task: str | None = None) -> float:
-        """Height above the estimate for a `grasp` or `place` target of a task."""
-        table = self.grasp_offset if kind == "grasp" else self.place_offset
-        return float(table.get(task, table["default"])) if task else float(table["default"])
+    def offset(self, kind: str, task: PSLTaskEnv | type[PSLTaskEnv] = PSLTaskEnv) -> float:
+        """Height above the estimate for a `grasp` or `place` target: this run's setting, else
+        the task's."""
+        own = self.grasp_offset if kind == "grasp" else self.place_offset
+        if own is not None:
+            return float(own)
+        return float(task.grasp_offset if kind == "grasp" else task.place_offset)
 
-    def part(self, task: str | None = None) -> str:
-        """How a task's objects are grasped: `centre` or `handle`."""
-        return str(self.grasp_part.get(task, self.grasp_part["default"]))
+    def part(self, task: PSLTaskEnv | type[PSLTaskEnv] = PSLTaskEnv) -> str:
+        """How the task's objects are grasped: `centre` or `handle`."""
+        return str(self.grasp_part or task.grasp_part)

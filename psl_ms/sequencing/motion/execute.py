@@ -1,4 +1,4 @@
-"""Running a planned joint path in ManiSkill, and the `teleport` shortcut.
+"""Running a planned joint path in ManiSkill.
 
 A path runs through the robot's `pd_joint_pos` controller, one waypoint per control step, with
 the gripper held where it was; the env's own control mode is restored afterwards. These are not
@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from psl_ms.sequencing.motion.ik import pose_to_matrix
+from psl_ms.sequencing.motion.poses import pose_to_matrix
 
 JOINT_MODE = "pd_joint_pos"
 
@@ -73,11 +73,13 @@ class ContactMonitor:
                 self.counts[other.name] += 1
 
 
-def _gripper_action(base) -> float:
-    """The `pd_joint_pos` gripper action that keeps the fingers' current drive target."""
+def _gripper_action(base, open_hand: bool = False) -> float:
+    """The `pd_joint_pos` gripper action that keeps the fingers' current drive target, or opens
+    them (`open_hand`: a hand that carries nothing arrives open, as the teleport's does; right
+    after a reset no drive target is set yet, and keeping it would close the hand)."""
     controller = base.agent.controller.controllers["gripper"]
-    target = float(base.agent.robot.get_drive_targets()[0, -1])
     lo, hi = controller.config.lower, controller.config.upper
+    target = hi if open_hand else float(base.agent.robot.get_drive_targets()[0, -1])
     if not controller.config.normalize_action:
         return target
     return float(np.clip(2 * (target - lo) / (hi - lo) - 1, -1, 1))
@@ -103,8 +105,10 @@ def _control_step(base, action: torch.Tensor, monitor: ContactMonitor | None) ->
 
 
 def execute_path(env, positions: np.ndarray, settle_steps: int = 30,
-                 tolerance: float = 0.02, allowed=(), count_contacts: bool = True) -> ExecResult:
-    """Track (T, 7) joint waypoints, one per control step, then settle on the last one."""
+                 tolerance: float = 0.02, allowed=(), count_contacts: bool = True,
+                 open_hand: bool = False) -> ExecResult:
+    """Track (T, 7) joint waypoints, one per control step, then settle on the last one; the
+    gripper keeps its drive target, or opens (`open_hand`)."""
     base = env.unwrapped
     start = time.perf_counter()
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 7)
@@ -119,7 +123,7 @@ def execute_path(env, positions: np.ndarray, settle_steps: int = 30,
         if previous != JOINT_MODE:
             base.agent.set_control_mode(JOINT_MODE)
             base.agent.controller.reset()
-        grip = _gripper_action(base)
+        grip = _gripper_action(base, open_hand)
         goal = positions[-1]
         extra = [goal] * int(settle_steps)
         for q in [*positions, *extra]:
@@ -139,25 +143,3 @@ def execute_path(env, positions: np.ndarray, settle_steps: int = 30,
     return ExecResult(ok, steps, error, contacts, time.perf_counter() - start,
                       None if ok else "tracking")
 
-
-def teleport(env, q: np.ndarray) -> None:
-    """Set the arm joints (fingers kept), zero velocities, and point the drives at the new pose,
-    for every env (q (7,) or (num_envs, 7))."""
-    base = env.unwrapped
-    robot = base.agent.robot
-    qpos = robot.get_qpos().clone()
-    q = torch.as_tensor(np.asarray(q, dtype=np.float32), device=qpos.device).reshape(-1, 7)
-    qpos[:, :7] = q
-    robot.set_qpos(qpos)
-    robot.set_qvel(torch.zeros_like(qpos))
-    arm = getattr(base.agent.controller, "controllers", {}).get("arm")
-    targets = robot.get_drive_targets().clone()
-    targets[:, :7] = q
-    joints = robot.active_joints
-    robot.set_joint_drive_targets(targets, joints, torch.arange(len(joints), device=qpos.device))
-    if arm is not None:
-        arm.reset()
-    if base.gpu_sim_enabled:
-        base.scene._gpu_apply_all()
-        base.scene.px.gpu_update_articulation_kinematics()
-        base.scene._gpu_fetch_all()

@@ -9,8 +9,6 @@ current configuration first. Collision filtering is the caller's (it knows the s
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import sapien
 from sapien.pysapien_pinocchio import PinocchioModel
@@ -19,32 +17,6 @@ from psl_ms.sequencing.motion.robot_model import ARM_JOINTS, FINGER_JOINTS, TCP_
 
 # ManiSkill's Panda `rest` keyframe.
 REST_QPOS = np.array([0.0, np.pi / 8, 0.0, -np.pi * 5 / 8, 0.0, np.pi * 3 / 4, np.pi / 4])
-
-
-def top_down_pose(position, yaw: float) -> np.ndarray:
-    """(4, 4) TCP pose pointing straight down at `position`, turned `yaw` about +z.
-
-    At yaw 0 this is ManiSkill's rest orientation of the TCP (x along +x, fingers closing along
-    y); the fingers close along (sin yaw, -cos yaw, 0).
-    """
-    c, s = math.cos(yaw), math.sin(yaw)
-    pose = np.eye(4)
-    pose[:3, :3] = [[c, s, 0.0], [s, -c, 0.0], [0.0, 0.0, -1.0]]
-    pose[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
-    return pose
-
-
-def pose_to_matrix(pose) -> np.ndarray:
-    """(4, 4) from a sapien/ManiSkill pose, a 7-vector (p, wxyz) or a matrix."""
-    if hasattr(pose, "raw_pose"):
-        pose = pose.raw_pose
-    if hasattr(pose, "to_transformation_matrix"):
-        return np.asarray(pose.to_transformation_matrix(), dtype=np.float64)
-    arr = np.asarray(pose.detach().cpu() if hasattr(pose, "detach") else pose, dtype=np.float64)
-    if arr.shape[-2:] == (4, 4):
-        return arr.reshape(-1, 4, 4)[0]
-    arr = arr.reshape(-1, 7)[0]
-    return sapien.Pose(arr[:3], arr[3:]).to_transformation_matrix()
 
 
 class PandaIK:

@@ -1,8 +1,10 @@
-"""Move the arm to a stage's target: IK, OMPL AIT* against the camera cloud, execution.
+"""The planning engine of the planned mover: IK, OMPL AIT* against a point cloud, execution.
 
-One `Mover` per robot (its collision model is built once, about a second). Each call returns a
-`MoveOutcome` whatever happens: unreachable targets, goals or starts in collision, planner time
-outs and empty clouds are counted outcomes with a failure or fallback name, never exceptions.
+One `Mover` per robot (its collision model is built once, about a second), for env 0 of a
+ManiSkill env. `movers.PlannedMover` drives it for the Sequencer; benchmarks and tests use it
+directly. Each call returns a `PlanResult` whatever happens: unreachable targets, goals or
+starts in collision, planner time outs and empty clouds are counted outcomes with a failure or
+fallback name, never exceptions.
 
 Fallbacks, in the order tried:
 - `exact_approach`: the spheres reject the goal but the simulator's hulls (FCL) accept it, as
@@ -24,9 +26,10 @@ import numpy as np
 
 from psl_ms.sequencing.motion.collision import CollisionChecker
 from psl_ms.sequencing.motion.config import MotionConfig
-from psl_ms.sequencing.motion.execute import base_pose, execute_path, robot_state, teleport
-from psl_ms.sequencing.motion.ik import PandaIK, pose_to_matrix, top_down_pose
+from psl_ms.sequencing.motion.execute import base_pose, execute_path, robot_state
+from psl_ms.sequencing.motion.ik import PandaIK
 from psl_ms.sequencing.motion.planner import JointPlanner, parameterize
+from psl_ms.sequencing.motion.poses import pose_to_matrix
 from psl_ms.sequencing.motion.robot_model import TCP_LINK, PandaModel, panda_urdf
 from psl_ms.sequencing.motion.scene import PointCloudScene
 
@@ -51,9 +54,11 @@ class Goal:
 
 
 @dataclass
-class MoveOutcome:
+class PlanResult:
+    """What one planned move of env 0 did: the search, its timing and the execution."""
+
     success: bool
-    mode: str
+    mode: str = "plan"
     mp_time: float = 0.0
     """Seconds spent deciding the motion: scene model, IK, search, simplification, timing."""
     plan_time: float = 0.0
@@ -132,13 +137,6 @@ class Mover:
     # ------------------------------------------------------------------ goals
     def tcp_pose(self, q: np.ndarray) -> np.ndarray:
         return self.model.link_pose(q, TCP_LINK, self.checker.finger)[0]
-
-    def grasp_target(self, position_world, yaw: float, kind: str = "grasp",
-                     task: str | None = None, offset: float | None = None) -> np.ndarray:
-        """Top-down TCP pose (world) `offset` above an estimate (the task's, by default)."""
-        dz = self.cfg.offset(kind, task) if offset is None else float(offset)
-        p = np.asarray(position_world, dtype=np.float64).reshape(3) + [0.0, 0.0, dz]
-        return top_down_pose(p, yaw)
 
     def _solutions(self, target: np.ndarray, q_start: np.ndarray, count: int) -> list[np.ndarray]:
         # The flipped hand grasps the same, but it would swing a held object around.
@@ -223,26 +221,26 @@ class Mover:
         return Goal(failure="goal_in_collision")
 
     # ------------------------------------------------------------------ plans
-    def plan_joints(self, q_start: np.ndarray, q_goal: np.ndarray) -> MoveOutcome:
+    def plan_joints(self, q_start: np.ndarray, q_goal: np.ndarray) -> PlanResult:
         """Plan (no execution) between two configurations."""
         q_goal = np.asarray(q_goal, dtype=np.float64).reshape(-1)
         if q_goal.shape != (7,) or not np.isfinite(q_goal).all():
-            return MoveOutcome(False, "plan", failure="invalid_input")
+            return PlanResult(False, "plan", failure="invalid_input")
         return self.plan(q_start, None, self.joint_goal(q_goal))[0]
 
     def plan(self, q_start: np.ndarray, target: np.ndarray | None,
-             goal: Goal | None = None) -> tuple[MoveOutcome, Goal]:
+             goal: Goal | None = None) -> tuple[PlanResult, Goal]:
         """Plan (no execution) from a configuration to a base-frame TCP target (or a goal)."""
         t0 = time.perf_counter()
         checks0, ctime0 = self.checker.checks, self.checker.check_time
         q_start = np.asarray(q_start, dtype=np.float64).reshape(-1)
 
         def result(success: bool, failure=None, fallback=None, goal=None, path=None,
-                   status=None, plan_time=0.0) -> tuple[MoveOutcome, Goal]:
+                   status=None, plan_time=0.0) -> tuple[PlanResult, Goal]:
             goal = goal or Goal()
             checks = self.checker.checks - checks0
             ctime = self.checker.check_time - ctime0
-            out = MoveOutcome(success, self.cfg.mode, time.perf_counter() - t0, plan_time,
+            out = PlanResult(success, "plan", time.perf_counter() - t0, plan_time,
                               fallback=fallback, failure=failure, planner_status=status,
                               checks=checks, checks_per_s=checks / ctime if ctime > 0 else 0.0,
                               goal=goal.final, path=path)
@@ -278,8 +276,9 @@ class Mover:
         return result(True, None, fallback, goal, path, planned.status, planned.plan_time)
 
     def move_to_pose(self, env, target_world, cloud=None, allowed=(),
-                     execute: bool = True) -> MoveOutcome:
-        """Move env 0's TCP to a world-frame pose (4×4 or 7-vector), avoiding `cloud`."""
+                     execute: bool = True, open_hand: bool = False) -> PlanResult:
+        """Plan env 0's TCP to a world-frame pose (4×4 or 7-vector) avoiding `cloud` (or the
+        scene last set), and run the path through `pd_joint_pos`."""
         t0 = time.perf_counter()
         q_start, finger = robot_state(env)
         scene_time = 0.0
@@ -288,49 +287,27 @@ class Mover:
             scene_time = self.set_scene(cloud, finger=finger, q=q_start)
         elif abs(finger - self.checker.finger) > 1e-4:
             self.checker.set_finger(finger)
-        if len(self.checker.scene) == 0 and self.cfg.mode == "plan":
-            return MoveOutcome(False, "plan", time.perf_counter() - t0, scene_time=scene_time,
-                               failure="empty_cloud")
+        if len(self.checker.scene) == 0:
+            return PlanResult(False, "plan", time.perf_counter() - t0, scene_time=scene_time,
+                              failure="empty_cloud")
         try:
             target = np.linalg.inv(self.base) @ pose_to_matrix(target_world)
         except Exception:
-            return MoveOutcome(False, self.cfg.mode, failure="invalid_input")
-        out, goal = self.plan(q_start, target) if self.cfg.mode == "plan" \
-            else self._teleport_goal(q_start, target)
+            return PlanResult(False, "plan", failure="invalid_input")
+        out, _ = self.plan(q_start, target)
         out.scene_time = scene_time
         out.mp_time += scene_time
         if not out.success or not execute:
-            return out
-        if self.cfg.mode == "teleport":
-            teleport(env, goal.final)
-            out.joint_error = float(np.abs(robot_state(env)[0] - goal.final).max())
             return out
         traj = parameterize(out.path, self.model.velocity_limits * self.cfg.velocity_scale,
                             self.model.acceleration_limits * self.cfg.acceleration_scale,
                             float(env.unwrapped.control_timestep))
         out.mp_time = time.perf_counter() - t0
         run = execute_path(env, traj.positions[1:] if len(traj.positions) > 1 else traj.positions,
-                           self.cfg.settle_steps, self.cfg.joint_tolerance, allowed)
+                           self.cfg.settle_steps, self.cfg.joint_tolerance, allowed,
+                           open_hand=open_hand)
         out.exec_time, out.steps, out.joint_error = run.exec_time, run.steps, run.joint_error
         out.contacts = run.contacts
         if not run.success:
             out.success, out.failure = False, run.failure
         return out
-
-    def _teleport_goal(self, q_start: np.ndarray, target: np.ndarray) -> tuple[MoveOutcome, Goal]:
-        t0 = time.perf_counter()
-        goal = self.select_goal(target, q_start)
-        out = MoveOutcome(goal.failure is None, "teleport", time.perf_counter() - t0,
-                          fallback=goal.fallback, failure=goal.failure, goal=goal.final)
-        return out, goal
-
-    def move_to(self, env, position_world, yaw: float = 0.0, kind: str = "grasp",
-                task: str | None = None, cloud=None, allowed=(), offset: float | None = None,
-                execute: bool = True) -> MoveOutcome:
-        """Top-down to `offset` above an estimated position (world), turned by `yaw`."""
-        try:
-            target = self.grasp_target(position_world, float(yaw), kind, task, offset)
-        except Exception:
-            return MoveOutcome(False, self.cfg.mode, failure="invalid_input")
-        return self.move_to_pose(env, target, cloud, allowed, execute)
-

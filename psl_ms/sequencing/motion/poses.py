@@ -1,0 +1,53 @@
+"""The one builder of top-down TCP poses in psl_ms (the tasks' oracles keep their own copy in
+`tasks/oracle.py`: tasks do not import the pipeline).
+
+A top-down TCP points straight down (TCP z = world −z) with the fingers closing along a world
+yaw (TCP y = (cos yaw, sin yaw, 0)): the rotation Rz(yaw + π/2)·Rx(π). At closing yaw −π/2 this
+is ManiSkill's rest orientation of the Panda's TCP.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import sapien
+import torch
+
+
+def top_down_quaternion(closing_yaw):
+    """wxyz TCP orientations (..., 4) for closing yaws (...,), a tensor or an array/float (then a
+    numpy array), in closed form (a reset builds one; the general matrix-to-quaternion
+    conversion cost more than the IK)."""
+    if isinstance(closing_yaw, torch.Tensor):
+        half = (closing_yaw + math.pi / 2) / 2
+        zero = torch.zeros_like(half)
+        return torch.stack([zero, torch.cos(half), torch.sin(half), zero], -1)
+    half = (np.asarray(closing_yaw, dtype=np.float64) + math.pi / 2) / 2
+    zero = np.zeros_like(half)
+    return np.stack([zero, np.cos(half), np.sin(half), zero], -1)
+
+
+def top_down_pose(position, closing_yaw: float) -> np.ndarray:
+    """(4, 4) top-down TCP pose at `position`, fingers closing along `closing_yaw`: the same
+    rotation as `top_down_quaternion`, as a matrix."""
+    w, x, y, z = top_down_quaternion(float(closing_yaw))
+    pose = np.eye(4)
+    pose[:3, :3] = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+    pose[:3, 3] = np.asarray(position, dtype=np.float64).reshape(3)
+    return pose
+
+
+def pose_to_matrix(pose) -> np.ndarray:
+    """(4, 4) from a sapien/ManiSkill pose, a 7-vector (p, wxyz) or a matrix."""
+    if hasattr(pose, "raw_pose"):
+        pose = pose.raw_pose
+    if hasattr(pose, "to_transformation_matrix"):
+        return np.asarray(pose.to_transformation_matrix(), dtype=np.float64)
+    arr = np.asarray(pose.detach().cpu() if hasattr(pose, "detach") else pose, dtype=np.float64)
+    if arr.shape[-2:] == (4, 4):
+        return arr.reshape(-1, 4, 4)[0]
+    arr = arr.reshape(-1, 7)[0]
+    return sapien.Pose(arr[:3], arr[3:]).to_transformation_matrix()

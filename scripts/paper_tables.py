@@ -1,0 +1,708 @@
+"""The paper's Tables 1, 2 and 4 and its timeout ablation, psl-ms's numbers beside the paper's,
+regenerated from the committed results (`results/`, layout in results/README.md).
+
+    python scripts/paper_tables.py                       # results/TABLES.md + results/plots/*.png
+    python scripts/paper_tables.py collect RUN_DIR       # a training run's eval.csv + metadata
+    python scripts/paper_tables.py collect saycan.jsonl --seed 0     # an eval_saycan.py line
+
+Default mode ends with one JSON line: psl-ms cells filled, not run and not implemented. The
+paper's numbers are transcribed from /work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4 and
+§4.2's termination-condition ablation) as the paper prints them. A psl-ms cell is the final eval
+success (mean ± std over seeds, at the last episode every seed reached), the episode it was
+reached at, the observations (`state` is privileged simulator state; the paper's runs are from
+pixels) and, where the seed-mean curve reached 0.8, the first episode it did and the hours.
+
+`collect` copies eval.csv, metadata.json and config.yaml (never checkpoints, replay or videos)
+into results/<task>/<method>-<obs>[-variant]/seed<k>/, the folder derived from the run's
+metadata.json, or, for a run from before metadata.json, from its config.yaml,
+.hydra/overrides.yaml and last eval row (unknown fields null).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import shutil
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "results"
+THRESHOLD = 0.8
+NOT_RUN = "not run"
+NOT_IMPLEMENTED = "—"
+PIXEL_FIRST = {"psl": ("wrist", "both", "global", "state"),
+               "e2e": ("global", "both", "wrist", "state")}
+LEARNERS = ("psl", "e2e")
+
+# ----------------------------------------------------------------------------- the paper
+# Paper column → psl-ms task folder (the registry id without -v1). The Kitchen multi-stage
+# tasks are not built yet; their folders are named here so that they fill in as they land.
+TASK_OF = {
+    "RS-Bread": "PickPlaceBread", "RS-Can": "PickPlaceCan", "RS-Milk": "PickPlaceMilk",
+    "RS-Cereal": "PickPlaceCereal", "RS-NutRound": "NutAssemblyRound",
+    "RS-NutSquare": "NutAssemblySquare", "RS-CerealMilk": "PickPlaceCerealMilk",
+    "RS-CanBread": "PickPlaceCanBread", "RS-NutAssembly": "NutAssembly",
+    "K-MS-3": "KitchenMS3", "K-MS-5": "KitchenMS5", "K-MS-7": "KitchenMS7",
+    "K-MS-10": "KitchenMS10",
+}
+NOT_BUILT = {"K-MS-3", "K-MS-5", "K-MS-7", "K-MS-10"}
+"""Columns whose task psl-ms has no class for yet."""
+
+# Names `env=` accepts for the built Robosuite tasks (tasks/*: `paper_name`, `aliases`), so that
+# collect needs no simulator import; anything else falls back to psl_ms.tasks.resolve.
+ALIASES = {
+    **{a: f"PickPlace{s}" for s in ("Can", "Milk", "Cereal", "Bread", "CanBread", "CerealMilk")
+       for a in (s, f"RS-{s}", f"RS-PickPlace{s}", f"PickPlace{s}")},
+    **{a: "NutAssemblyRound" for a in ("NutRound", "RS-NutRound", "RS-NutAssemblyRound",
+                                       "NutAssemblyRound")},
+    **{a: "NutAssemblySquare" for a in ("NutSquare", "RS-NutSquare", "RS-NutAssemblySquare",
+                                        "NutAssemblySquare")},
+    **{a: t for t in ("NutAssembly", "Lift", "Door") for a in (t, f"RS-{t}")},
+}
+
+TABLE1_COLS = ("RS-Bread", "RS-Can", "RS-Milk", "RS-Cereal", "RS-NutRound", "RS-NutSquare")
+TABLE1 = {  # tex: table:two stage results (mean ± std)
+    "E2E": (".52 ± .49", "0.32 ± .44", ".02 ± .04", "0.0 ± 0.0", ".06 ± .13", "0.02 ± .045"),
+    "RAPS": ("0.0 ± 0.0",) * 6,
+    "TAMP": ("0.9 ± .01", "1.0 ± 0.0", ".85 ± .06", "1.0 ± 0.0", "0.4 ± 0.3", ".35 ± .2"),
+    "SayCan": (".93 ± .09", "1.0 ± 0.0", "0.9 ± .05", ".63 ± .09", ".56 ± .25", ".27 ± .21"),
+    "PSL": ("1.0 ± 0.0",) * 4 + (".98 ± .04", ".97 ± .02"),
+}
+TABLE2_COLS = ("RS-CerealMilk", "RS-CanBread", "RS-NutAssembly", "K-MS-3", "K-MS-5", "K-MS-7",
+               "K-MS-10")
+TABLE2_STAGES = (4, 4, 4, 3, 5, 7, 10)
+_Z = "0.0 / 0.0"
+TABLE2 = {  # tex: table:multi stage results (baselines printed "mean / std", PSL "mean ± std")
+    "E2E": (_Z,) * 7,
+    "RAPS": (_Z, _Z, _Z, ".89 / 0.1", _Z, _Z, _Z),
+    "TAMP": (".71 / .05", ".72 / .25", "0.2 / 0.3", "1.0 / 0.0", _Z, _Z, _Z),
+    "SayCan": (".73 / .05", ".63 / .21", ".23 / .21", "1.0 / 0.0", _Z, _Z, _Z),
+    "PSL": (".85 ± .21", "0.9 ± 0.2", ".96 ± .08") + ("1.0 ± 0.0",) * 4,
+}
+SIGMAS = (0.0, 0.01, 0.025, 0.1, 0.5)
+TABLE4 = {  # tex: table:pose_sigma_abl, on RS-Can
+    "SayCan": ("1.0 ± 0.0", ".93 ± .05", ".27 ± .12", "0.0 ± 0.0", "0.0 ± 0.0"),
+    "PSL": ("1.0 ± 0.0", "1.0 ± 0.0", "1.0 ± 0.0", ".75 ± .07", "0.0 ± 0.0"),
+}
+TIMEOUT = {"PSL": ("1.00", "0.69")}  # tex §4.2: RS-Can after 10K episodes, no std given
+METHOD_OF_ROW = {"E2E": "e2e", "PSL": "psl", "SayCan": "saycan"}
+"""Rows psl-ms implements; RAPS and TAMP are shown with the paper's figures only."""
+
+
+# ----------------------------------------------------------------------------- results
+GROUP = re.compile(r"^(psl|e2e)-(state|wrist|global|both)((?:-[A-Za-z0-9.]+)*)$")
+SAYCAN_GROUP = re.compile(r"^saycan-(vision|sim)-(plan|teleport)((?:-[A-Za-z0-9.]+)*)$")
+
+
+def sigma_token(sigma: float) -> str:
+    return f"sigma{sigma:g}"
+
+
+def parse_variant(suffix: str) -> tuple[float, bool, tuple[str, ...]]:
+    """`-sigma0.025-timeout` → (σ, timeout, other tokens)."""
+    sigma, timeout, other = 0.0, False, []
+    for token in filter(None, suffix.split("-")):
+        if token == "timeout":
+            timeout = True
+        elif re.fullmatch(r"sigma\d*\.?\d+(e-?\d+)?", token):
+            sigma = float(token[5:])
+        else:
+            other.append(token)
+    return sigma, timeout, tuple(other)
+
+
+@dataclass
+class Run:
+    """One seed folder."""
+    task: str
+    group: str
+    seed: int
+    path: Path
+    meta: dict[str, Any] = field(default_factory=dict)
+    episodes: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    steps: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    success: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    hours: np.ndarray | None = None  # eval.csv's own wall-clock column, where it has one
+    saycan: dict[str, Any] | None = None
+
+    def hours_at(self, i: int) -> tuple[float | None, bool]:
+        """Hours of training at eval row i, and whether it is an estimate: eval.csv's
+        `wall_time_h` where it has one, else metadata's hours scaled by env steps."""
+        if self.hours is not None:
+            return float(self.hours[i]), False
+        total, steps = self.meta.get("wall_time_h"), self.meta.get("env_steps")
+        if total is None or not steps:
+            return None, True
+        return float(total) * float(self.steps[i]) / float(steps), True
+
+
+@dataclass
+class Group:
+    """The seeds of one task/method-obs-variant folder."""
+    task: str
+    name: str
+    method: str   # psl | e2e | saycan
+    obs: str      # state | wrist | global | both; saycan: "<estimates>-<mode>"
+    sigma: float
+    timeout: bool
+    other: tuple[str, ...]
+    runs: list[Run] = field(default_factory=list)
+
+    @property
+    def plain(self) -> bool:
+        """No σ, no timeout, nothing else: what Tables 1 and 2 show."""
+        return self.sigma == 0 and not self.timeout and not self.other
+
+    @property
+    def privileged(self) -> bool:
+        if self.method == "saycan":
+            return self.obs.startswith("sim")
+        return self.obs == "state"
+
+    def label(self) -> str:
+        if self.method == "saycan":
+            estimates, mode = self.obs.split("-")
+            text = f"{'**state**' if estimates == 'sim' else 'vision'} poses, {mode}"
+        else:
+            text = "**state**" if self.obs == "state" else self.obs
+            seqs = {(r.meta.get("seq") or {}).get("estimates") for r in self.runs} - {None}
+            if self.method == "psl" and seqs == {"sim"}:
+                text += ", sim poses"
+        n = len(self.runs)
+        return text + (f", {n} seeds" if n > 1 else "")
+
+
+def read_eval(path: Path) -> dict[str, np.ndarray]:
+    with path.open() as f:
+        rows = [r for r in csv.DictReader(f) if r.get("episode") not in (None, "")]
+    cols = {k: np.array([float(r[k]) for r in rows]) for k in ("episode", "step", "success_rate")}
+    if rows and "wall_time_h" in rows[0]:
+        cols["wall_time_h"] = np.array([float(r["wall_time_h"]) for r in rows])
+    order = np.argsort(cols["episode"], kind="stable")
+    return {k: v[order] for k, v in cols.items()}
+
+
+def load(root: Path) -> tuple[dict[tuple[str, str], Group], list[str]]:
+    """Every results/<task>/<group>/seed<k>/ with an eval.csv or saycan.json."""
+    groups: dict[tuple[str, str], Group] = {}
+    skipped = []
+    for seed_dir in sorted(root.glob("*/*/seed*")):
+        task, name = seed_dir.parts[-3], seed_dir.parts[-2]
+        m = re.fullmatch(r"seed(\d+)", seed_dir.name)
+        learner, saycan = GROUP.fullmatch(name), SAYCAN_GROUP.fullmatch(name)
+        if not m or not seed_dir.is_dir() or not (learner or saycan):
+            skipped.append(str(seed_dir.relative_to(root)))
+            continue
+        match = learner or saycan
+        method = match.group(1) if learner else "saycan"
+        obs = match.group(2) if learner else f"{match.group(1)}-{match.group(2)}"
+        sigma, timeout, other = parse_variant(match.group(3))
+        group = groups.setdefault((task, name), Group(task, name, method, obs, sigma, timeout,
+                                                      other))
+        run = Run(task, name, int(m.group(1)), seed_dir)
+        if (seed_dir / "metadata.json").exists():
+            run.meta = json.loads((seed_dir / "metadata.json").read_text())
+        if saycan:
+            if not (seed_dir / "saycan.json").exists():
+                skipped.append(str(seed_dir.relative_to(root)))
+                continue
+            run.saycan = json.loads((seed_dir / "saycan.json").read_text())
+        else:
+            if not (seed_dir / "eval.csv").exists():
+                skipped.append(str(seed_dir.relative_to(root)))
+                continue
+            cols = read_eval(seed_dir / "eval.csv")
+            if not len(cols["episode"]):
+                skipped.append(str(seed_dir.relative_to(root)))
+                continue
+            run.episodes, run.steps, run.success = cols["episode"], cols["step"], cols[
+                "success_rate"]
+            run.hours = cols.get("wall_time_h")
+        group.runs.append(run)
+    return {k: g for k, g in groups.items() if g.runs}, skipped
+
+
+# ----------------------------------------------------------------------------- summaries
+@dataclass
+class Summary:
+    mean: float
+    std: float | None          # None: one seed
+    episode: int | None        # the episode the final success is at (learners)
+    first: int | None = None   # first episode the seed-mean curve reached THRESHOLD
+    first_hours: float | None = None
+    first_estimated: bool = True
+    eval_episodes: int | None = None  # SayCan: episodes evaluated per seed
+
+
+def at(run: Run, episode: float) -> int:
+    """Index of the run's last eval row at or before `episode`."""
+    return max(int(np.searchsorted(run.episodes, episode, side="right")) - 1, 0)
+
+
+def curve(group: Group) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Seed-mean success over the eval episodes every seed logged, up to the last episode
+    every seed reached: episodes, mean, min, max."""
+    last = min(r.episodes[-1] for r in group.runs)
+    common = set(group.runs[0].episodes[group.runs[0].episodes <= last].tolist())
+    for r in group.runs[1:]:
+        common &= set(r.episodes.tolist())
+    if common:
+        x = np.array(sorted(common))
+        ys = np.stack([r.success[[at(r, e) for e in x]] for r in group.runs])
+    else:  # seeds evaluated on different cadences: onto the first seed's grid
+        x = group.runs[0].episodes[group.runs[0].episodes <= last]
+        ys = np.stack([np.interp(x, r.episodes, r.success) for r in group.runs])
+    return x, ys.mean(0), ys.min(0), ys.max(0)
+
+
+def summarize(group: Group) -> Summary:
+    if group.method == "saycan":
+        rates = np.array([float(r.saycan["success_rate"]) for r in group.runs])
+        episodes = {int(r.saycan.get("episodes", 0)) for r in group.runs}
+        return Summary(float(rates.mean()), float(rates.std()) if len(rates) > 1 else None,
+                       None, eval_episodes=min(episodes) if episodes else None)
+    x, mean, _, _ = curve(group)
+    finals = np.array([r.success[at(r, x[-1])] for r in group.runs])
+    out = Summary(float(finals.mean()), float(finals.std()) if len(finals) > 1 else None,
+                  int(x[-1]))
+    reached = np.nonzero(mean >= THRESHOLD - 1e-9)[0]
+    if len(reached):
+        out.first = int(x[reached[0]])
+        hours = [r.hours_at(at(r, out.first)) for r in group.runs]
+        if all(h is not None for h, _ in hours):
+            out.first_hours = float(np.mean([h for h, _ in hours]))
+            out.first_estimated = any(est for _, est in hours)
+    return out
+
+
+def fmt(x: float) -> str:
+    return f"{x:.2f}"
+
+
+def cell_text(group: Group) -> str:
+    s = summarize(group)
+    value = fmt(s.mean) + (f" ± {fmt(s.std)}" if s.std is not None else "")
+    if group.method == "saycan":
+        text = f"{value} ({s.eval_episodes} ep; {group.label()})"
+    else:
+        text = f"{value} @ {s.episode:,} ep ({group.label()})"
+        if s.first is not None:
+            hours = ("" if s.first_hours is None else
+                     f", {'≈' if s.first_estimated else ''}{s.first_hours:.2f} h")
+            text += f"; ≥{THRESHOLD} first @ {s.first:,} ep{hours}"
+    return text
+
+
+# ----------------------------------------------------------------------------- tables
+class Tables:
+    def __init__(self, groups: dict[tuple[str, str], Group]):
+        self.groups = groups
+        self.counts = {"filled": 0, "not_run": 0, "not_implemented": 0}
+        self.used: set[tuple[str, str]] = set()
+        self.privileged = False  # in the table being written
+
+    def find(self, task: str, method: str, sigma: float = 0.0, timeout: bool = False
+             ) -> list[Group]:
+        found = [g for (t, _), g in self.groups.items()
+                 if t == task and g.method == method and g.sigma == sigma
+                 and g.timeout == timeout and not g.other]
+        if method == "saycan":
+            rank = {"vision-plan": 0, "vision-teleport": 1, "sim-plan": 2, "sim-teleport": 3}
+            return sorted(found, key=lambda g: rank.get(g.obs, 9))
+        return sorted(found, key=lambda g: PIXEL_FIRST[method].index(g.obs))
+
+    def cell(self, row: str, task: str, **variant) -> str:
+        method = METHOD_OF_ROW.get(row)
+        if method is None:
+            self.counts["not_implemented"] += 1
+            return NOT_IMPLEMENTED
+        found = self.find(task, method, **variant)
+        if not found:
+            self.counts["not_run"] += 1
+            return NOT_RUN
+        self.counts["filled"] += 1
+        for g in found:
+            self.used.add((g.task, g.name))
+            self.privileged |= g.privileged
+        return "<br>".join(cell_text(g) for g in found)
+
+    def table(self, title: str, source: str, cols: list[str], paper: dict[str, tuple[str, ...]],
+              psl_ms, extra_rows: tuple[tuple[str, tuple], ...] = (), notes: tuple[str, ...] = ()
+              ) -> list[str]:
+        self.privileged = False
+        lines = ["| | " + " | ".join(f"`{c}`" for c in cols) + " |",
+                 "|---|" + "---|" * len(cols)]
+        for name, values in extra_rows:
+            lines.append(f"| {name} | " + " | ".join(str(v) for v in values) + " |")
+        for row, values in paper.items():
+            lines.append(f"| **{row}** (paper) | " + " | ".join(values) + " |")
+            lines.append(f"| **{row}** (psl-ms) | "
+                         + " | ".join(psl_ms(row, i) for i in range(len(cols))) + " |")
+        out = [f"## {title}", "", f"Paper: {source}.", "", *lines, ""]
+        if self.privileged:
+            out += ["**psl-ms cells marked `state` are from privileged simulator state "
+                    "(observations, or SayCan's pose estimates); the paper's are from pixels.**",
+                    ""]
+        out += [f"- {n}" for n in notes]
+        return out + ([""] if notes else [])
+
+
+def write_tables(groups: dict[tuple[str, str], Group], skipped: list[str], root: Path
+                 ) -> tuple[str, dict[str, int]]:
+    t = Tables(groups)
+    head = [
+        "# psl-ms against the paper",
+        "",
+        "Generated by `python scripts/paper_tables.py` from the runs under `results/` (layout: "
+        "results/README.md); edit the runs, not this file. Each method has two rows: the "
+        "paper's numbers as it prints them and psl-ms's.",
+        "",
+        f"A psl-ms cell: final eval success (mean ± std over seeds where there are several, "
+        f"std over seeds with ddof=0) @ the last episode every seed reached (observations; "
+        f"seeds); where the seed-mean curve reached {THRESHOLD}, the first episode it did and "
+        f"the training hours then (`≈`: the run's total hours scaled by env steps). SayCan: "
+        f"success over its evaluated episodes. `{NOT_RUN}`: no committed run; "
+        f"`{NOT_IMPLEMENTED}`: the method is not implemented in psl-ms. `sim poses`: the Seq "
+        "module used the simulator's poses rather than vision estimates.",
+        "",
+    ]
+    body: list[str] = []
+    body += t.table(
+        "Table 1: Robosuite two-stage", "Table 1 (two-stage results), success rate mean ± std, "
+        "7 seeds × 10 evaluations, 10K episodes, from pixels", list(TABLE1_COLS), TABLE1,
+        lambda row, i: t.cell(row, TASK_OF[TABLE1_COLS[i]]))
+
+    def table2(row: str, i: int) -> str:
+        col = TABLE2_COLS[i]
+        text = t.cell(row, TASK_OF[col])
+        return text + " (task not built)" if col in NOT_BUILT and text == NOT_RUN else text
+
+    body += t.table(
+        "Table 2: multi-stage (long-horizon)", "Table 2 (multistage results), mean task success "
+        "at convergence; the paper prints the baselines as `mean / std` and PSL as `mean ± std`",
+        list(TABLE2_COLS), TABLE2, table2,
+        extra_rows=(("Stages", TABLE2_STAGES),),
+        notes=("The Kitchen multi-stage tasks (`K-MS-*`) are not built in psl-ms yet; their "
+               "results folders would be "
+               + ", ".join(f"`{TASK_OF[c]}`" for c in TABLE2_COLS if c in NOT_BUILT) + ".",))
+    body += t.table(
+        "Table 4: noisy pose ablation on RS-Can", "Table 4 (noisy pose ablation), N(0, σ) added "
+        "to each pose estimate", [f"σ={s:g}" for s in SIGMAS], TABLE4,
+        lambda row, i: t.cell(row, TASK_OF["RS-Can"], sigma=SIGMAS[i]),
+        notes=("psl-ms σ=0 is the plain run (`psl-<obs>`, `saycan-<estimates>-<mode>`, the "
+               "same cells as Table 1's RS-Can); σ>0 runs are `...-sigma<σ>` "
+               "(`sequencer.perception.pose_noise_sigma`).",))
+    body += t.table(
+        "Stage termination conditions vs a 25-step timeout on RS-Can",
+        "§4.2 Analysis text (no table, no std): after 10K episodes, 1.00 with stage termination "
+        "conditions vs 0.69 with a 25-step timeout", ["stage conditions", "25-step timeout"],
+        TIMEOUT, lambda row, i: t.cell(row, TASK_OF["RS-Can"], timeout=bool(i)),
+        notes=("psl-ms: `psl-<obs>` (termination=conditions) vs `psl-<obs>-timeout` "
+               "(termination=timeout, stage_horizon=25).",))
+    body += runs_table(groups, t.used)
+    if skipped:
+        body += ["## Skipped folders", "", *[f"- `{s}` (no eval.csv/saycan.json, or a name "
+                                             "outside the layout)" for s in skipped], ""]
+    text = "\n".join(head + body).rstrip() + "\n"
+    (root / "TABLES.md").write_text(text)
+    return text, t.counts
+
+
+def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]]) -> list[str]:
+    """Every committed run, one row a seed: progress, first ≥ THRESHOLD, provenance."""
+    lines = ["## Every run", "",
+             f"One row a seed. `first ≥{THRESHOLD}`: that seed's first eval at or above "
+             f"{THRESHOLD} (episode, env steps, training hours; `≈`: scaled by env steps from "
+             "metadata's total). `in tables: no`: a task or variant the tables above do not have "
+             "a cell for (it is plotted).", "",
+             f"| task | run | seed | last eval | first ≥{THRESHOLD} | episodes | env steps | "
+             "wall h | commit | in tables |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for (task, name), g in sorted(groups.items()):
+        for r in sorted(g.runs, key=lambda r: r.seed):
+            meta = r.meta
+            commit = meta.get("commit")
+            commit = f"`{commit[:10]}{'+' if commit.endswith('+') else ''}`" if commit else "?"
+            if r.saycan is not None:
+                last = f"{fmt(float(r.saycan['success_rate']))} over {r.saycan.get('episodes')} ep"
+                first, eps, steps, hours = "—", str(r.saycan.get("episodes", "?")), "—", (
+                    f"{r.saycan['seconds'] / 3600:.2f}" if "seconds" in r.saycan else "?")
+            else:
+                last = f"{fmt(r.success[-1])} @ {int(r.episodes[-1]):,} ep"
+                hit = np.nonzero(r.success >= THRESHOLD - 1e-9)[0]
+                if len(hit):
+                    i = int(hit[0])
+                    h, est = r.hours_at(i)
+                    first = (f"{int(r.episodes[i]):,} ep / {int(r.steps[i]):,} steps"
+                             + ("" if h is None else f" / {'≈' if est else ''}{h:.2f} h"))
+                else:
+                    first = "not reached"
+                eps = f"{meta['episodes']:,}" if meta.get("episodes") is not None else "?"
+                steps = f"{meta['env_steps']:,}" if meta.get("env_steps") is not None else "?"
+                hours = f"{meta['wall_time_h']:.2f}" if meta.get("wall_time_h") is not None else "?"
+            if meta.get("derived"):
+                commit += " (metadata derived)"
+            lines.append(f"| {task} | {name}{' (state)' if g.privileged else ''} | {r.seed} | "
+                         f"{last} | {first} | {eps} | {steps} | {hours} | {commit} | "
+                         f"{'yes' if (task, name) in used else 'no'} |")
+    if len(lines) == 6:
+        lines.append("| (none yet) | | | | | | | | | |")
+    return lines + [""]
+
+
+# ----------------------------------------------------------------------------- plots
+PAPER_PSL = {TASK_OF[c]: v for c, v in zip(TABLE1_COLS, TABLE1["PSL"], strict=True)}
+PAPER_PSL.update({TASK_OF[c]: v for c, v in zip(TABLE2_COLS, TABLE2["PSL"], strict=True)})
+
+
+def paper_mean(text: str) -> float:
+    return float(re.split(r"[±/]", text)[0])
+
+
+def plot(task: str, groups: list[Group], out: Path) -> None:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    right = 0.0
+    learners = [g for g in groups if g.method in LEARNERS]
+    for g in sorted(learners, key=lambda g: g.name):
+        x, mean, lo, hi = curve(g)
+        label = f"{g.name} ({len(g.runs)} seed{'s' * (len(g.runs) > 1)})"
+        if g.privileged:
+            label += ", privileged state"
+        ax.plot(x, mean, marker="." if len(x) < 30 else None, label=label)
+        if len(g.runs) > 1:
+            ax.fill_between(x, lo, hi, alpha=0.2)
+        right = max(right, float(x[-1]))
+    right = right or 1000.0
+    for g in sorted((g for g in groups if g.method == "saycan"), key=lambda g: g.name):
+        s = summarize(g)
+        ax.hlines(s.mean, 0, right, linestyles="--", colors="gray" if g.privileged else "C7",
+                  label=f"{g.name} ({s.eval_episodes} ep × {len(g.runs)} seed"
+                        f"{'s' * (len(g.runs) > 1)})")
+    if task in PAPER_PSL:
+        ax.hlines(paper_mean(PAPER_PSL[task]), 0, right, linestyles=":", colors="k",
+                  label="paper PSL at 10K ep (pixels)")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("eval success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlim(0, right * 1.02)
+    ax.set_title(task)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=2, frameon=False)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def report(root: Path) -> dict[str, Any]:
+    groups, skipped = load(root)
+    root.mkdir(parents=True, exist_ok=True)
+    _, counts = write_tables(groups, skipped, root)
+    by_task: dict[str, list[Group]] = {}
+    for (task, _), g in groups.items():
+        by_task.setdefault(task, []).append(g)
+    plots = []
+    for task, gs in sorted(by_task.items()):
+        path = root / "plots" / f"{task}.png"
+        plot(task, gs, path)
+        plots.append(str(path))
+    return {"tables": str(root / "TABLES.md"), "plots": plots,
+            "runs": sum(len(g.runs) for g in groups.values()),
+            "cells_filled": counts["filled"], "cells_not_run": counts["not_run"],
+            "cells_not_implemented": counts["not_implemented"], "skipped": len(skipped)}
+
+
+# ----------------------------------------------------------------------------- collect
+def task_of(env: str) -> str:
+    """A task folder name (registry id without -v1) from any name `env=` accepts."""
+    env = env.removesuffix("-v1")
+    if env in ALIASES:
+        return ALIASES[env]
+    try:  # a task this table does not know: the registry knows (imports the simulator)
+        from psl_ms.tasks import resolve
+
+        return resolve(env).removesuffix("-v1")
+    except Exception:  # noqa: BLE001 - unknown here and there: keep the name as given
+        return env
+
+
+def variant_of(config: dict[str, Any] | None) -> str:
+    """The folder suffix a run's config.yaml implies: -sigma<σ> (pose noise), -timeout
+    (termination=timeout), -h<n> (stage_horizon other than the paper's 25)."""
+    if not config:
+        return ""
+    tokens = []
+    sigma = float(((config.get("sequencer") or {}).get("perception") or {})
+                  .get("pose_noise_sigma") or 0.0)
+    if sigma > 0:
+        tokens.append(sigma_token(sigma))
+    if config.get("termination") == "timeout":
+        tokens.append("timeout")
+    if config.get("method", "psl") == "psl" and config.get("stage_horizon", 25) != 25:
+        tokens.append(f"h{config['stage_horizon']}")
+    return "".join(f"-{t}" for t in tokens)
+
+
+def seq_of(config: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The Seq-module settings that decide what a PSL number means."""
+    if not config:
+        return None
+    seq = config.get("sequencer") or {}
+    return {"estimates": seq.get("estimates"), "motion_mode": (seq.get("motion") or {}).get("mode"),
+            "conditions": config.get("conditions"), "termination": config.get("termination"),
+            "stage_horizon": config.get("stage_horizon"),
+            "pose_noise_sigma": (seq.get("perception") or {}).get("pose_noise_sigma")}
+
+
+def this_machine(config: dict[str, Any] | None) -> dict[str, Any]:
+    cpu = None
+    try:
+        cpu = next((line.split(":", 1)[1].strip() for line in
+                    Path("/proc/cpuinfo").read_text().splitlines()
+                    if line.startswith("model name")), None)
+    except OSError:
+        pass
+    threads = ((config or {}).get("train") or {}).get("torch_threads") or None
+    return {"cpu": cpu, "cores": os.cpu_count(), "torch_threads": threads, "gpu": None}
+
+
+def derive_metadata(run: Path, config: dict[str, Any] | None, commit: str | None
+                    ) -> dict[str, Any]:
+    """metadata.json for a run from before train.py wrote one: from config.yaml,
+    .hydra/overrides.yaml and the last eval row; what none of them says is null."""
+    import yaml
+
+    config = config or {}
+    cols = read_eval(run / "eval.csv")
+    overrides_file = run / ".hydra" / "overrides.yaml"
+    overrides = yaml.safe_load(overrides_file.read_text()) if overrides_file.exists() else None
+    env = config.get("env")
+    last = int(cols["episode"][-1]) if len(cols["episode"]) else None
+    hours, hours_source = None, None
+    start = run / ".hydra" / "config.yaml"
+    if last is not None and start.exists() and not config.get("resume"):
+        # One leg (resume=false): from the leg's start to the last eval row's write.
+        span = (run / "eval.csv").stat().st_mtime - start.stat().st_mtime
+        if span >= 0:
+            hours = round(span / 3600, 3)
+            hours_source = "file times: eval.csv written − .hydra/config.yaml written (one leg)"
+    return {
+        "env_id": f"{task_of(env)}-v1" if env else None,
+        "method": config.get("method"), "obs": config.get("obs"), "seed": config.get("seed"),
+        "plan": None,
+        "plan_source": "none (E2E)" if config.get("method") == "e2e" else (
+            "the task's reference plan" if config.get("plan") == "reference" else None),
+        "episodes": last,
+        "env_steps": int(cols["step"][-1]) if last is not None else None,
+        "wall_time_h": hours, "wall_time_source": hours_source,
+        "command": (" ".join(["python -m psl_ms.train", *overrides])
+                    if overrides is not None else None),
+        "commit": commit, "machine": None,
+        "derived": ("built by scripts/paper_tables.py collect: the run has no metadata.json; "
+                    "from config.yaml, .hydra/overrides.yaml and the last eval row (episodes, "
+                    "env_steps are that row's); null = unknown"),
+    }
+
+
+def collect_run(run: Path, root: Path, commit: str | None = None, variant: str | None = None,
+                machine_here: bool = False) -> Path:
+    import yaml
+
+    config = (yaml.safe_load((run / "config.yaml").read_text())
+              if (run / "config.yaml").exists() else None)
+    if not (run / "eval.csv").exists():
+        raise SystemExit(f"{run}: no eval.csv (nothing evaluated yet)")
+    if (run / "metadata.json").exists():
+        meta = json.loads((run / "metadata.json").read_text())
+        derived = False
+    else:
+        meta = derive_metadata(run, config, commit)
+        derived = True
+    if commit and not meta.get("commit"):
+        meta["commit"] = commit
+    if machine_here and not meta.get("machine"):
+        meta["machine"] = this_machine(config)
+    if config and "seq" not in meta:
+        meta["seq"] = seq_of(config)
+    method = meta.get("method") or (config or {}).get("method")
+    obs = meta.get("obs") or (config or {}).get("obs")
+    seed = meta.get("seed", (config or {}).get("seed"))
+    env = meta.get("env_id") or (config or {}).get("env")
+    if None in (method, obs, seed, env):
+        raise SystemExit(f"{run}: cannot tell method/obs/seed/env from metadata.json or "
+                         "config.yaml")
+    suffix = variant_of(config) if variant is None else (f"-{variant}" if variant else "")
+    dest = root / task_of(env) / f"{method}-{obs}{suffix}" / f"seed{seed}"
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(run / "eval.csv", dest / "eval.csv")
+    if config is not None:
+        shutil.copyfile(run / "config.yaml", dest / "config.yaml")
+    (dest / "metadata.json").write_text(json.dumps(meta, indent=1) + "\n")
+    print(json.dumps({"collected": str(run), "into": str(dest), "metadata_derived": derived,
+                      "eval_rows": len(read_eval(dest / "eval.csv")["episode"])}))
+    return dest
+
+
+def collect_saycan(path: Path, root: Path, seed: int, variant: str | None = None) -> Path:
+    """The JSON line scripts/eval_saycan.py ends with (the last JSON line of the file)."""
+    record = None
+    for line in path.read_text().splitlines():
+        line = line.strip()
+        if line.startswith("{"):
+            try:
+                parsed = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if "success_rate" in parsed and "estimates" in parsed:
+                record = parsed
+    if record is None:
+        raise SystemExit(f"{path}: no eval_saycan.py JSON line")
+    suffix = f"-{variant}" if variant else ""
+    dest = root / task_of(record["env"]) / f"saycan-{record['estimates']}-{record['mode']}{suffix}"
+    dest = dest / f"seed{seed}"
+    dest.mkdir(parents=True, exist_ok=True)
+    (dest / "saycan.json").write_text(json.dumps(record) + "\n")
+    print(json.dumps({"collected": str(path), "into": str(dest)}))
+    return dest
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any] | None:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["collect"]:
+        parser = argparse.ArgumentParser(prog="paper_tables.py collect",
+                                         description="copy a run's small results into results/")
+        parser.add_argument("run", type=Path, help="a training run folder, or a file holding "
+                                                   "eval_saycan.py's JSON line")
+        parser.add_argument("--results", type=Path, default=RESULTS)
+        parser.add_argument("--commit", help="the run's commit, where its metadata has none")
+        parser.add_argument("--variant", help="folder suffix instead of the one config.yaml "
+                                              "implies, e.g. sigma0.1 (\"\" for none)")
+        parser.add_argument("--seed", type=int, default=0, help="SayCan: the --seed it ran with")
+        parser.add_argument("--this-machine", action="store_true",
+                            help="the run ran here: record this machine where metadata has none")
+        args = parser.parse_args(argv[1:])
+        if args.run.is_file():
+            collect_saycan(args.run, args.results, args.seed, args.variant)
+        else:
+            collect_run(args.run, args.results, args.commit, args.variant, args.this_machine)
+        return None
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--results", type=Path, default=RESULTS, help="results root")
+    args = parser.parse_args(argv)
+    summary = report(args.results)
+    print(json.dumps(summary))
+    return summary
+
+
+if __name__ == "__main__":
+    main()

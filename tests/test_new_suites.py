@@ -1,0 +1,240 @@
+"""The Meta-World and Obstructed suites' tasks (MWBinPicking, ObstructedLift): ManiSkill's
+conventions (every obs mode and Panda control mode steps, state round-trips), the success checks
+on placed poses, the cameras, and that ObstructedLift's walls make motion planning matter."""
+
+import numpy as np
+import pytest
+import torch
+from mani_skill.utils.structs.pose import Pose
+
+from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
+from psl_ms.tasks.names import NOT_BUILT, registered, spec
+from psl_ms.tasks.oracle import Oracle
+
+NEW = ["MWBinPicking-v1", "ObstructedLift-v1"]
+SMALL_CAMERAS = dict(width=64, height=64)
+
+
+def place(actor, xyz) -> None:
+    xyz = torch.as_tensor(xyz, dtype=torch.float32).reshape(1, 3)
+    actor.set_pose(Pose.create_from_pq(xyz))
+    actor.set_linear_velocity(torch.zeros((1, 3)))
+    actor.set_angular_velocity(torch.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("env_id", NEW)
+def test_registered_with_the_papers_entry(env_id):
+    cls = registered()[env_id]
+    assert cls.suite in ("metaworld", "obstructed")
+    assert env_id not in {s.env_id for s in NOT_BUILT}
+    entry = spec(cls.paper_name)
+    assert entry.env_id == env_id and entry.reply == cls.paper_reply
+    assert spec(env_id).plan == cls.reference_plan
+
+
+def test_paper_names_resolve():
+    from psl_ms.tasks import resolve
+
+    for name in ("MW-Bin-Picking", "MWBinPicking", "BinPicking", "MWBinPicking-v1"):
+        assert resolve(name) == "MWBinPicking-v1"
+    for name in ("OS-Lift", "ObstructedLift", "ObstructedLift-v1"):
+        assert resolve(name) == "ObstructedLift-v1"
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("env_id", NEW)
+@pytest.mark.parametrize("obs_mode", ["state", "state_dict", "rgb+depth+segmentation"])
+def test_each_obs_mode_steps(make_env, env_id, obs_mode):
+    kwargs = (
+        {}
+        if obs_mode.startswith("state")
+        else dict(render_backend="cpu", sensor_configs=SMALL_CAMERAS)
+    )
+    env = make_env(env_id, obs_mode=obs_mode, **kwargs)
+    obs, _ = env.reset(seed=0)
+    for _ in range(2):
+        obs, reward, *_ = env.step(env.action_space.sample())
+        assert torch.isfinite(reward).all()
+    if obs_mode == "rgb+depth+segmentation":
+        cams = obs["sensor_data"]
+        assert {"global_left", "global_right", "hand_camera"} <= set(cams)
+        for cam in cams.values():
+            assert cam["rgb"].shape[1:] == (64, 64, 3)
+            assert cam["depth"].shape[1:] == (64, 64, 1)
+            assert cam["segmentation"].shape[1:] == (64, 64, 1)
+    elif obs_mode == "state":
+        assert torch.isfinite(obs).all()
+
+
+@pytest.mark.parametrize("env_id", NEW)
+@pytest.mark.parametrize("control_mode", ["pd_ee_delta_pose", "pd_ee_pose", "pd_joint_pos"])
+def test_each_panda_control_mode_steps(make_env, env_id, control_mode):
+    env = make_env(env_id, control_mode=control_mode)
+    env.reset(seed=0)
+    task = env.unwrapped
+    for _ in range(3):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert torch.isfinite(reward).all() and torch.isfinite(obs).all()
+        r = task.compute_normalized_dense_reward(obs, None, info)
+        assert ((0 <= r) & (r <= 1)).all()
+        assert "success" in info
+
+
+@pytest.mark.parametrize("env_id", NEW)
+def test_state_dict_round_trips(make_env, env_id):
+    env = make_env(env_id)
+    task = env.unwrapped
+    env.reset(seed=3)
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    saved = task.get_state_dict()
+    poses = {label: task.object_pose(label).raw_pose.clone() for label in task.vocabulary}
+    qpos = task.agent.robot.get_qpos().clone()
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    task.set_state_dict(saved)
+    for label, pose in poses.items():
+        assert torch.allclose(task.object_pose(label).raw_pose, pose, atol=1e-6), label
+    assert torch.allclose(task.agent.robot.get_qpos(), qpos, atol=1e-6)
+    again = task.get_state_dict()
+    for key in ("actors", "articulations"):
+        for name, value in saved[key].items():
+            assert torch.allclose(again[key][name], value, atol=1e-6), name
+
+
+# ------------------------------------------------------------------------- MW-Bin-Picking
+def test_bin_picking_success_in_the_blue_bin_only(make_env):
+    env = make_env("MWBinPicking-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    info = task.evaluate()
+    assert not info["success"].any() and not info["cube_in_blue_bin"].any()
+    rest_z = task.floor_top + task.cube_half
+    x, y = task.blue_bin_xy
+    place(task.cube, [x + 0.03, y - 0.03, rest_z])  # 4.2 cm from the centre, let go
+    info = task.evaluate()
+    assert info["success"].all() and info["cube_in_blue_bin"].all()
+    assert torch.allclose(task.compute_normalized_dense_reward(None, None, info), torch.ones(1))
+    place(task.cube, [x + 0.06, y, rest_z])  # in the bin, beyond Meta-World's 5 cm
+    info = task.evaluate()
+    assert not info["success"].any() and info["cube_over_blue_bin"].all()
+    place(task.cube, [x, y, task.wall_top + 0.05])  # over the centre, above the walls
+    assert not task.evaluate()["success"].any()
+    place(task.cube, [*task.red_bin_xy, rest_z])  # back in the red bin
+    assert not task.evaluate()["success"].any()
+
+
+def test_bin_picking_place_condition_matches_success(make_env):
+    """The sim place condition with the task's `condition_params` says what success says, seen
+    from the blue floor plate (the "blue bin" label)."""
+    env = make_env("MWBinPicking-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    checker = StageConditions({"source": "sim"})
+    stage = Stage("blue bin", held="cube in red bin", params=task.condition_params()["place"])
+    start = TruthSnapshot.capture(env)
+    x, y = task.blue_bin_xy
+    rest_z = task.floor_top + task.cube_half
+    for dx, z in (
+        (0.0, rest_z),
+        (0.045, rest_z),
+        (0.055, rest_z),
+        (0.0, task.wall_top + 0.03),
+        (0.0, task.wall_top - 0.005),
+    ):
+        place(task.cube, [x + dx, y, z])
+        met = checker.met("place", TruthSnapshot.capture(env), start, stage)
+        assert met == bool(task.evaluate()["success"][0]), (dx, z)
+
+
+def test_blue_bin_label_is_its_floor_at_its_centre(make_env):
+    task = make_env("MWBinPicking-v1").unwrapped
+    floor = task.vocabulary["blue bin"][0].pose.p[0]
+    assert torch.allclose(floor[:2], torch.tensor(task.blue_bin_xy), atol=1e-5)
+    assert abs(float(floor[2]) - (task.floor_top - task.floor_plate / 2)) < 1e-5
+    for seed in range(6):  # the cube spawns inside the red bin, clear of its walls
+        task.reset(seed=seed)
+        rel = (task.cube.pose.p[0, :2] - torch.tensor(task.red_bin_xy)).abs()
+        assert (rel + task.cube_half < task.inner_half).all()
+
+
+# ------------------------------------------------------------------------------ OS-Lift
+def test_obstructed_lift_needs_a_grasp_and_the_walls_cleared(make_env):
+    env = make_env("ObstructedLift-v1", control_mode="pd_ee_pose", max_episode_steps=2000)
+    task = env.unwrapped
+    env.reset(seed=0)
+    assert not task.evaluate()["success"].any()
+    x, y = task.can_home
+    place(task.can, [x, y, task.wall_top + task.can_half_height + 0.02])  # flung out, not held
+    info = task.evaluate()
+    assert info["can_lifted"].all() and not info["success"].any()
+    env.reset(seed=0)
+    oracle = Oracle.for_env(env)
+    oracle.solve()
+    info = task.evaluate()
+    assert info["red_can_grasped"].all() and info["success"].all()
+    # Held but only up to the walls' top is not out of the box
+    can = task.can.pose.p[0]
+    assert float(can[2]) - task.can_half_height > task.wall_top
+
+
+def test_obstructed_lift_walls_stand_above_the_rest_pose(make_env):
+    task = make_env("ObstructedLift-v1").unwrapped
+    task.reset(seed=0)
+    assert task.wall_top > float(task.agent.tcp_pose.p[0, 2]) + 0.05
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("env_id", NEW)
+def test_global_views_see_every_label(make_env, env_id):
+    env = make_env(
+        env_id,
+        obs_mode="rgb+depth+segmentation",
+        render_backend="cpu",
+        sensor_configs=dict(width=96, height=96),
+    )
+    task = env.unwrapped
+    obs, _ = env.reset(seed=2)
+    for cam in ("global_left", "global_right"):
+        seg = obs["sensor_data"][cam]["segmentation"][0, ..., 0].long()
+        for label in task.vocabulary:
+            ids = torch.tensor(task.segmentation_ids(label))
+            assert torch.isin(seg, ids).sum() >= 5, f"{label} barely in {cam}"
+
+
+@pytest.mark.slow
+def test_obstructed_lift_planned_move_clears_walls_a_straight_one_does_not():
+    """The Seq module's planned move (`motion.mode=plan`) to the can's grasp pose touches
+    nothing but the can; a straight joint-space line from the same start to the same goal
+    runs the arm through the box (the exact collision model and the simulator both say so)."""
+    from psl_ms.env import PSLEnv
+    from psl_ms.sequencing.motion.execute import execute_path
+
+    psl = PSLEnv(
+        "ObstructedLift",
+        obs="state",
+        sim_backend="physx_cpu",
+        sequencer={"motion": {"mode": "plan"}},
+    )
+    task = psl.task
+    psl.task_env.reset(seed=0)
+    arm = len(task.agent.arm_joint_names)
+    q0 = task.agent.robot.get_qpos()[0, :arm].cpu().numpy().copy()
+    out = psl.sequencer.move_to("red can", "grasp", torch.tensor([0]))
+    assert out.reached.all(), out.reason
+    assert not out.plans[0].contacts, out.plans[0].contacts
+    q1 = task.agent.robot.get_qpos()[0, :arm].cpu().numpy().copy()
+
+    psl.task_env.reset(seed=0)
+    checker = psl.sequencer.mover.planner.checker
+    line = np.linspace(q0, q1, max(2, int(np.ceil(np.abs(q1 - q0).max() / 0.02))))
+    states = np.concatenate(
+        [checker.motion_states(a, b) for a, b in zip(line[:-1], line[1:], strict=True)]
+    )
+    margin, checker.exact_margin = checker.exact_margin, 0.0
+    try:
+        assert not checker.exact_valid(states, prefilter=False).all()
+    finally:
+        checker.exact_margin = margin
+    result = execute_path(psl.task_env, line, allowed=list(task.vocabulary["red can"]))
+    assert sum(n for name, n in result.contacts.items() if name.endswith("wooden_bin")) > 0

@@ -1,0 +1,161 @@
+"""scripts/paper_tables.py on a synthetic results tree: cells, `not run`, the state label, the
+first episode at 0.8, plots, and collect from a run without metadata.json (no env, no torch)."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def pt():
+    spec = importlib.util.spec_from_file_location("paper_tables", ROOT / "scripts" /
+                                                  "paper_tables.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def write_run(folder: Path, rows, meta=None):
+    folder.mkdir(parents=True)
+    lines = ["episode,step,success_rate,return"]
+    lines += [f"{e},{s},{r},{r * 10}" for e, s, r in rows]
+    (folder / "eval.csv").write_text("\n".join(lines) + "\n")
+    if meta is not None:
+        (folder / "metadata.json").write_text(json.dumps(meta))
+
+
+def meta(method, obs, seed, episodes, steps, hours):
+    return {"env_id": "PickPlaceCan-v1", "method": method, "obs": obs, "seed": seed,
+            "plan": [["can", "grasp"], ["bin 2", "place"]], "plan_source": "reference",
+            "episodes": episodes, "env_steps": steps, "wall_time_h": hours,
+            "command": "python -m psl_ms.train env=PickPlaceCan obs=state", "commit": "abc123",
+            "machine": {"cpu": "test", "cores": 2, "torch_threads": 1, "gpu": None}}
+
+
+@pytest.fixture
+def tree(tmp_path):
+    can = tmp_path / "results" / "PickPlaceCan"
+    # Two PSL seeds: the mean curve (0.3, 0.6, 0.85, 0.95) first reaches 0.8 at episode 300.
+    write_run(can / "psl-state" / "seed1", [(100, 1000, 0.2), (200, 2000, 0.6), (300, 3000, 0.9),
+                                            (400, 4000, 1.0)],
+              meta("psl", "state", 1, 400, 4000, 2.0))
+    write_run(can / "psl-state" / "seed2", [(100, 1000, 0.4), (200, 2000, 0.6), (300, 3000, 0.8),
+                                            (400, 4000, 0.9), (500, 5000, 1.0)],
+              meta("psl", "state", 2, 500, 5000, 2.5))
+    write_run(can / "e2e-state" / "seed1", [(100, 25000, 0.0), (200, 50000, 0.1)],
+              meta("e2e", "state", 1, 200, 50000, 1.0))
+    write_run(can / "psl-state-timeout" / "seed1", [(100, 1000, 0.1), (200, 2000, 0.3)],
+              meta("psl", "state", 1, 200, 2000, 0.5))
+    saycan = can / "saycan-vision-plan" / "seed0"
+    saycan.mkdir(parents=True)
+    (saycan / "saycan.json").write_text(json.dumps({
+        "env": "PickPlaceCan-v1", "episodes": 50, "estimates": "vision", "mode": "plan",
+        "plan": [["can", "grasp"], ["bin 2", "place"]], "success_rate": 0.42,
+        "mean_mp_time": 1.0, "sequence_failures": 3, "seconds": 720.0}) + "\n")
+    return tmp_path / "results"
+
+
+def row(text: str, name: str) -> list[str]:
+    """The cells of the first table row whose label is `name`."""
+    line = next(line for line in text.splitlines() if line.startswith(f"| {name} |"))
+    return [c.strip() for c in line.strip("|").split("|")][1:]
+
+
+def section(text: str, title: str) -> str:
+    return text.split(f"## {title}")[1].split("\n## ")[0]
+
+
+def test_tables_from_a_synthetic_tree(pt, tree, capsys):
+    summary = pt.main(["--results", str(tree)])
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1]) == summary
+    text = (tree / "TABLES.md").read_text()
+
+    t1 = section(text, "Table 1")
+    cols = list(pt.TABLE1_COLS)
+    psl = row(t1, "**PSL** (psl-ms)")
+    can = psl[cols.index("RS-Can")]
+    # Seeds aligned on the last episode both reached (400): (1.0 + 0.9) / 2 ± 0.05.
+    assert can.startswith("0.95 ± 0.05 @ 400 ep (**state**, 2 seeds)")
+    assert "≥0.8 first @ 300 ep, ≈1.50 h" in can  # hours: mean of 2.0·3000/4000, 2.5·3000/5000
+    assert all(c == "not run" for i, c in enumerate(psl) if i != cols.index("RS-Can"))
+    assert row(t1, "**PSL** (paper)") == ["1.0 ± 0.0"] * 4 + [".98 ± .04", ".97 ± .02"]
+    e2e = row(t1, "**E2E** (psl-ms)")[cols.index("RS-Can")]
+    assert e2e.startswith("0.10 @ 200 ep (**state**)") and "≥0.8" not in e2e
+    assert row(t1, "**SayCan** (psl-ms)")[cols.index("RS-Can")] == (
+        "0.42 (50 ep; vision poses, plan)")
+    assert row(t1, "**RAPS** (psl-ms)") == ["—"] * 6
+    assert row(t1, "**TAMP** (paper)")[cols.index("RS-NutSquare")] == ".35 ± .2"
+    assert "from privileged simulator state" in t1
+
+    t2 = section(text, "Table 2")
+    assert all(c.startswith("not run") for c in row(t2, "**PSL** (psl-ms)"))
+    assert "from privileged simulator state" not in t2  # nothing from state in this table
+    assert row(t2, "**RAPS** (paper)")[3] == ".89 / 0.1"
+
+    t4 = section(text, "Table 4")
+    assert row(t4, "**PSL** (psl-ms)")[0].startswith("0.95 ± 0.05")  # σ=0 is the plain run
+    assert row(t4, "**PSL** (psl-ms)")[1:] == ["not run"] * 4
+    assert row(t4, "**SayCan** (paper)")[2] == ".27 ± .12"
+
+    ablation = section(text, "Stage termination")
+    conditions, timeout = row(ablation, "**PSL** (psl-ms)")
+    assert conditions.startswith("0.95 ± 0.05") and timeout.startswith("0.30 @ 200 ep (**state**)")
+    assert row(ablation, "**PSL** (paper)") == ["1.00", "0.69"]
+
+    runs = section(text, "Every run")
+    seed2 = next(line for line in runs.splitlines() if "| psl-state (state) | 2 |" in line)
+    assert "300 ep / 3,000 steps / ≈1.50 h" in seed2
+
+    png = tree / "plots" / "PickPlaceCan.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert summary["plots"] == [str(png)] and summary["runs"] == 5
+    # Table 1: RS-Can's E2E, SayCan, PSL; Table 4: σ=0's SayCan, PSL; ablation: both.
+    assert summary["cells_filled"] == 7
+    assert summary["cells_not_implemented"] == 2 * 6 + 2 * 7
+    total = 3 * 6 + 3 * 7 + 2 * 5 + 1 * 2
+    assert summary["cells_filled"] + summary["cells_not_run"] == total
+
+
+def test_collect_a_run_without_metadata(pt, tmp_path):
+    run = tmp_path / "psl-runs" / "NutRound" / "psl-state" / "seed3"
+    write_run(run, [(100, 900, 0.0), (200, 1900, 0.25)])
+    (run / "checkpoint.pt").write_bytes(b"not for results/")
+    (run / ".hydra").mkdir()
+    (run / ".hydra" / "overrides.yaml").write_text("- env=NutRound\n- obs=state\n- seed=3\n"
+                                                   "- termination=timeout\n")
+    config = ("env: NutRound\nseed: 3\nmethod: psl\nobs: state\nplan: reference\n"
+              "stage_horizon: 25\ntermination: timeout\nconditions: sim\nresume: false\n"
+              "sequencer:\n  estimates: sim\n  motion:\n    mode: teleport\n"
+              "  perception:\n    pose_noise_sigma: 0.025\n")
+    (run / "config.yaml").write_text(config)
+    (run / ".hydra" / "config.yaml").write_text(config)
+    results = tmp_path / "results"
+    pt.main(["collect", str(run), "--results", str(results), "--commit", "deadbeef"])
+    dest = results / "NutAssemblyRound" / "psl-state-sigma0.025-timeout" / "seed3"
+    assert sorted(p.name for p in dest.iterdir()) == ["config.yaml", "eval.csv", "metadata.json"]
+    got = json.loads((dest / "metadata.json").read_text())
+    assert got["env_id"] == "NutAssemblyRound-v1" and got["seed"] == 3
+    assert (got["episodes"], got["env_steps"], got["commit"]) == (200, 1900, "deadbeef")
+    assert got["plan"] is None and got["machine"] is None and got["derived"]
+    assert got["command"] == ("python -m psl_ms.train env=NutRound obs=state seed=3 "
+                              "termination=timeout")
+    assert got["seq"]["termination"] == "timeout" and got["seq"]["pose_noise_sigma"] == 0.025
+    assert (run / "eval.csv").read_text() == (dest / "eval.csv").read_text()
+
+    line = tmp_path / "saycan.out"
+    line.write_text("seed 0: {...}\n" + json.dumps({
+        "env": "PickPlaceCan-v1", "episodes": 10, "estimates": "sim", "mode": "teleport",
+        "plan": [], "success_rate": 0.9}) + "\n")
+    pt.main(["collect", str(line), "--results", str(results), "--seed", "4"])
+    assert (results / "PickPlaceCan" / "saycan-sim-teleport" / "seed4" / "saycan.json").exists()
+    summary = pt.main(["--results", str(results)])
+    text = (results / "TABLES.md").read_text()
+    assert "0.90 (10 ep; **state** poses, teleport)" in row(section(text, "Table 1"),
+                                                             "**SayCan** (psl-ms)")
+    assert summary["runs"] == 2 and len(summary["plots"]) == 2
