@@ -220,10 +220,16 @@ def test_obstructed_lift_planned_move_clears_walls_a_straight_one_does_not():
     psl.task_env.reset(seed=0)
     arm = len(task.agent.arm_joint_names)
     q0 = task.agent.robot.get_qpos()[0, :arm].cpu().numpy().copy()
+    # The straight line goes to the teleport's IK solution of the same target: the planner's
+    # own goal is one of several IK branches (its seeds are random), and from some of them a
+    # straight line happens to clear the walls.
+    target, _ = psl.sequencer.target("red can", "grasp")
+    goal, ok = psl.sequencer.solve_ik(target, torch.tensor([0]))
+    assert ok.all()
+    q1 = goal[0].cpu().numpy()
     out = psl.sequencer.move_to("red can", "grasp", torch.tensor([0]))
     assert out.reached.all(), out.reason
     assert not out.plans[0].contacts, out.plans[0].contacts
-    q1 = task.agent.robot.get_qpos()[0, :arm].cpu().numpy().copy()
 
     psl.task_env.reset(seed=0)
     checker = psl.sequencer.mover.planner.checker
