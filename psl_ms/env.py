@@ -30,10 +30,10 @@ from psl_ms.sequencing.conditions import (
 from psl_ms.sequencing.perception import Perceiver, capture_cameras
 from psl_ms.sequencing.sequencer import Sequencer
 from psl_ms.tasks import resolve
+from psl_ms.tasks.base import Plan
 
 OBS_MODES = ("wrist", "global", "both", "state")
 GLOBAL_CAMERAS = ("global_left", "global_right")
-Plan = tuple[tuple[str, str], ...]
 
 
 def runs_alike(a: Sequence[tuple[str, str]], b: Sequence[tuple[str, str]]) -> bool:

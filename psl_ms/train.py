@@ -200,6 +200,15 @@ class Workspace:
             self.load(state)
         if cfg.obs != "state" and not torch.cuda.is_available():
             tqdm.write(self._cpu_cost())
+        # What this run is, read once (git, /proc/cpuinfo): every checkpoint writes it again.
+        self._run_info = {
+            "env_id": self.env_id, "method": cfg.method, "obs": cfg.obs, "seed": cfg.seed,
+            "plan": [list(s) for s in self.plan], "plan_source": self.plan_source,
+            "command": " ".join(["python -m psl_ms.train", *sys.argv[1:]]),
+            "commit": _commit(), "machine": {
+                "cpu": _cpu_model(), "cores": os.cpu_count(),
+                "torch_threads": torch.get_num_threads(),
+                "gpu": torch.cuda.get_device_name() if torch.cuda.is_available() else None}}
         self.writer = SummaryWriter(str(self.out / "tb"))
         self.train_log = CSVLog(self.out / "train.csv")
         self.eval_log = CSVLog(self.out / "eval.csv")
@@ -390,15 +399,8 @@ class Workspace:
 
     def _write_metadata(self, wall_time: float) -> None:
         """metadata.json: what this run is and how far it got, small enough to commit."""
-        meta = {"env_id": self.env_id, "method": self.cfg.method, "obs": self.cfg.obs,
-                "seed": self.cfg.seed, "plan": [list(s) for s in self.plan],
-                "plan_source": self.plan_source, "episodes": self.episode,
-                "env_steps": self.step, "wall_time_h": round(wall_time / 3600, 3),
-                "command": " ".join(["python -m psl_ms.train", *sys.argv[1:]]),
-                "commit": _commit(), "machine": {
-                    "cpu": _cpu_model(), "cores": os.cpu_count(),
-                    "torch_threads": torch.get_num_threads(),
-                    "gpu": torch.cuda.get_device_name() if torch.cuda.is_available() else None}}
+        meta = {**self._run_info, "episodes": self.episode, "env_steps": self.step,
+                "wall_time_h": round(wall_time / 3600, 3)}
         tmp = self.out / "metadata.json.tmp"
         tmp.write_text(json.dumps(meta, indent=1) + "\n")
         os.replace(tmp, self.out / "metadata.json")

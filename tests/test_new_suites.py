@@ -208,6 +208,7 @@ def test_obstructed_lift_planned_move_clears_walls_a_straight_one_does_not():
     nothing but the can; a straight joint-space line from the same start to the same goal
     runs the arm through the box (the exact collision model and the simulator both say so)."""
     from psl_ms.env import PSLEnv
+    from psl_ms.sequencing.motion import TeleportMover
     from psl_ms.sequencing.motion.execute import execute_path
 
     psl = PSLEnv(
@@ -224,7 +225,7 @@ def test_obstructed_lift_planned_move_clears_walls_a_straight_one_does_not():
     # own goal is one of several IK branches (its seeds are random), and from some of them a
     # straight line happens to clear the walls.
     target, _ = psl.sequencer.target("red can", "grasp")
-    goal, ok = psl.sequencer.solve_ik(target, torch.tensor([0]))
+    goal, ok = TeleportMover(task, psl.sequencer.motion).solve_ik(target, torch.tensor([0]))
     assert ok.all()
     q1 = goal[0].cpu().numpy()
     out = psl.sequencer.move_to("red can", "grasp", torch.tensor([0]))

@@ -266,12 +266,13 @@ def test_batched_ik_path_reaches_the_target(make_env):
     env.reset(seed=1)
     task = env.unwrapped
     seq = Sequencer(task, {"motion": {"mode": "teleport"}})
-    seq.kinematics.use_gpu_ik = True
-    seq.kinematics._setup_gpu()  # pytorch_kinematics chain, on the CPU here
+    mover = seq.mover  # the TeleportMover
+    mover.kinematics.use_gpu_ik = True
+    mover.kinematics._setup_gpu()  # pytorch_kinematics chain, on the CPU here
     idx = torch.tensor([0])
     target, _ = seq.target("red cube", "grasp")
-    reached, reasons = seq.teleport(target, idx)
+    reached, reasons = mover.teleport(target, idx)
     assert reached.all() and reasons == [""]
     assert torch.linalg.norm(task.agent.tcp_pose.p - target.p) < 0.006
     far = Pose.create_from_pq(target.p + torch.tensor([2.0, 0.0, 0.0]), target.q)
-    assert not seq.solve_ik(far, idx)[1].any()
+    assert not mover.solve_ik(far, idx)[1].any()

@@ -653,10 +653,5 @@ class VisionConditionSource:
 
     def _view(self, i: int, step: Stage) -> Scene:
         """The cameras' view of env i's stage labels (its region and what it carries)."""
-        from psl_ms.sequencing.perception import capture_cameras
-
         labels = sorted({step.label, *([step.held] if step.held else [])})
-        views = capture_cameras(self.task, list(self.perceiver.cfg.cameras))
-        ids = {label: self.task.segmentation_ids(label) for label in labels}
-        return self.perceiver.observe(views, ids, self.task.robot_segmentation_ids(),
-                                      env_idx=i, scene_cloud=False)
+        return self.perceiver.look(self.task, labels, env_idx=i)

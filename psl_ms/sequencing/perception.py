@@ -445,6 +445,15 @@ class Perceiver:
         """
         return self.observe_batch(obs, vocabulary_ids, robot_ids, [env_idx], scene_cloud)[0]
 
+    def look(self, task: Any, labels: Sequence[str], env_idx: int = 0,
+             scene_cloud: bool = False) -> Scene:
+        """Render this perceiver's cameras of a PSL task now and observe env `env_idx`'s
+        `labels` (segmented by the task's own ids) and its robot."""
+        views = capture_cameras(task, list(self.cfg.cameras))
+        ids = {label: task.segmentation_ids(label) for label in labels}
+        return self.observe(views, ids, task.robot_segmentation_ids(), env_idx=env_idx,
+                            scene_cloud=scene_cloud)
+
     def observe_batch(self, obs: Mapping, vocabulary_ids: Mapping[str, Sequence[int]],
                       robot_ids: Sequence[int], env_idx: Sequence[int] | None = None,
                       scene_cloud: bool = True) -> list[Scene]:

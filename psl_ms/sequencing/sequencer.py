@@ -19,7 +19,6 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -98,14 +97,8 @@ class VisionEstimator:
         self.task, self.perceiver = task, perceiver
 
     def scene(self, i: int, labels: list[str] | None = None, scene_cloud: bool = False):
-        from psl_ms.sequencing.perception import capture_cameras
-
-        task = self.task
-        views = capture_cameras(task, list(self.perceiver.cfg.cameras))
-        labels = sorted(task.vocabulary) if labels is None else labels
-        ids = {label: task.segmentation_ids(label) for label in labels}
-        return self.perceiver.observe(views, ids, task.robot_segmentation_ids(), env_idx=i,
-                                      scene_cloud=scene_cloud)
+        labels = sorted(self.task.vocabulary) if labels is None else labels
+        return self.perceiver.look(self.task, labels, env_idx=i, scene_cloud=scene_cloud)
 
     def estimate(self, label: str, part: str = "centre",
                  handle: tuple[float, float] = (0.025, 0.018)) -> Estimate:
@@ -265,21 +258,3 @@ class Sequencer:
                 break
         out.seconds = time.perf_counter() - start
         return out
-
-    # The teleport mover's IK and teleport, for callers that use them directly (tests): in
-    # teleport mode the mover itself, in plan mode a teleport mover made on first use.
-    @cached_property
-    def teleporter(self) -> TeleportMover:
-        return self.mover if isinstance(self.mover, TeleportMover) else TeleportMover(
-            self.task, self.motion)
-
-    @property
-    def kinematics(self):
-        return self.teleporter.kinematics
-
-    def solve_ik(self, target: Pose, env_idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.teleporter.solve_ik(target, env_idx)
-
-    def teleport(self, target: Pose, env_idx: torch.Tensor,
-                 held: str | None = None) -> tuple[torch.Tensor, list[str]]:
-        return self.teleporter.teleport(target, env_idx, held)

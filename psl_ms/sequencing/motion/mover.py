@@ -58,7 +58,6 @@ class PlanResult:
     """What one planned move of env 0 did: the search, its timing and the execution."""
 
     success: bool
-    mode: str = "plan"
     mp_time: float = 0.0
     """Seconds spent deciding the motion: scene model, IK, search, simplification, timing."""
     plan_time: float = 0.0
@@ -225,7 +224,7 @@ class Mover:
         """Plan (no execution) between two configurations."""
         q_goal = np.asarray(q_goal, dtype=np.float64).reshape(-1)
         if q_goal.shape != (7,) or not np.isfinite(q_goal).all():
-            return PlanResult(False, "plan", failure="invalid_input")
+            return PlanResult(False, failure="invalid_input")
         return self.plan(q_start, None, self.joint_goal(q_goal))[0]
 
     def plan(self, q_start: np.ndarray, target: np.ndarray | None,
@@ -240,10 +239,10 @@ class Mover:
             goal = goal or Goal()
             checks = self.checker.checks - checks0
             ctime = self.checker.check_time - ctime0
-            out = PlanResult(success, "plan", time.perf_counter() - t0, plan_time,
-                              fallback=fallback, failure=failure, planner_status=status,
-                              checks=checks, checks_per_s=checks / ctime if ctime > 0 else 0.0,
-                              goal=goal.final, path=path)
+            out = PlanResult(success, time.perf_counter() - t0, plan_time,
+                             fallback=fallback, failure=failure, planner_status=status,
+                             checks=checks, checks_per_s=checks / ctime if ctime > 0 else 0.0,
+                             goal=goal.final, path=path)
             return out, goal
 
         if q_start.shape != (7,) or not np.isfinite(q_start).all():
@@ -288,12 +287,12 @@ class Mover:
         elif abs(finger - self.checker.finger) > 1e-4:
             self.checker.set_finger(finger)
         if len(self.checker.scene) == 0:
-            return PlanResult(False, "plan", time.perf_counter() - t0, scene_time=scene_time,
-                              failure="empty_cloud")
+            return PlanResult(False, time.perf_counter() - t0, scene_time=scene_time,
+                             failure="empty_cloud")
         try:
             target = np.linalg.inv(self.base) @ pose_to_matrix(target_world)
         except Exception:
-            return PlanResult(False, "plan", failure="invalid_input")
+            return PlanResult(False, failure="invalid_input")
         out, _ = self.plan(q_start, target)
         out.scene_time = scene_time
         out.mp_time += scene_time

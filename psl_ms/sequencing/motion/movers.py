@@ -222,7 +222,6 @@ class PlannedMover:
         outcome.seconds = time.perf_counter() - start
         return outcome
 
-
     def _plan_and_run(self, i: int, scene, target, free: list[str], carried: str | None,
                       allowed: list):
         """Plan env i's TCP to `target` (world 7-vector) against the scene cloud less `free`
