@@ -28,7 +28,7 @@ from psl_ms.sequencing.conditions import (
     VisionConditionSource,
 )
 from psl_ms.sequencing.perception import Perceiver, capture_cameras
-from psl_ms.sequencing.sequencer import Sequencer
+from psl_ms.sequencing.sequencer import Sequencer, looks
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import Plan
 
@@ -49,12 +49,14 @@ def runs_alike(a: Sequence[tuple[str, str]], b: Sequence[tuple[str, str]]) -> bo
             and (last_a == "place") == (last_b == "place"))
 
 
-def held_before(plan: Sequence[tuple[str, str]], stage: int) -> str | None:
-    """The object a plan grasped most recently before `stage` (what a place carries)."""
+def held_before(plan: Sequence[tuple[str, str]], stage: int,
+                at_start: str | None = None) -> str | None:
+    """The object a plan grasped most recently before `stage` (what a place carries), else
+    the one the episode started with in the hand (`PSLTaskEnv.held_at_start`)."""
     for region, condition in reversed(plan[:stage]):
         if condition == "grasp":
             return region
-    return None
+    return at_start
 
 
 class TaskView:
@@ -152,9 +154,7 @@ class PSLEnv(TaskView):
         if conditions not in ("sim", "vision"):
             raise ValueError(f"conditions must be sim or vision, got {conditions!r}")
         sequencer = dict(sequencer or {})
-        motion_mode = (sequencer.get("motion") or {}).get("mode", "teleport")
-        cameras = (conditions == "vision" or motion_mode == "plan"
-                   or sequencer.get("estimates", "sim") == "vision")
+        cameras = conditions == "vision" or looks(sequencer)
         super().__init__(env, num_envs, obs, image_size, global_size, cameras, reward_mode,
                          sim_backend, render_backend, record_dir)
         self.termination, self.stage_horizon = termination, stage_horizon
@@ -174,7 +174,8 @@ class PSLEnv(TaskView):
                                                               self.device)
             self.conditions = VisionConditionSource(self.task, checker, perceiver)
         else:
-            labels = sorted({region for region, _ in self._plan})
+            labels = sorted({region for region, _ in self._plan}
+                            | {stage.held for _, stage in self.stages if stage.held})
             self.conditions = SimConditionSource(self.task, checker, labels)
         n = num_envs
         self.stage = torch.zeros(n, dtype=torch.long, device=self.device)
@@ -188,15 +189,17 @@ class PSLEnv(TaskView):
     def _stages(self, overrides: Mapping[str, Any] | None) -> list[tuple[str, Stage]]:
         """Each plan step as its condition sees it, with the task's thresholds under this
         run's overrides."""
-        own, overrides = self.task.condition_params(), dict(overrides or {})
+        overrides = dict(overrides or {})
         unknown = set(overrides) - set(DEFAULTS)
         if unknown:
             raise KeyError(f"sequencer.stage_params names no condition: {sorted(unknown)}; "
                            f"conditions: {sorted(DEFAULTS)}")
         stages = []
         for s, (region, condition) in enumerate(self._plan):
-            params = {**own.get(condition, {}), **(overrides.get(condition) or {})}
-            held = held_before(self._plan, s) if condition == "place" else None
+            params = {**self.task.stage_params(region, condition),
+                      **(overrides.get(condition) or {})}
+            held = held_before(self._plan, s, self.task.held_at_start) if condition == "place" \
+                else None
             stages.append((condition, Stage(region, held=held, params=params)))
         return stages
 
@@ -243,7 +246,8 @@ class PSLEnv(TaskView):
             group = idx[self.stage[idx] == s]
             region, condition = self._plan[s]
             outcome = self.sequencer.move_to(region, condition, group,
-                                             held=held_before(self._plan, s))
+                                             held=held_before(self._plan, s,
+                                                              self.task.held_at_start))
             info["mp_time"] += outcome.seconds
             info["sequence_failed"] += int((~outcome.reached).sum())
         self.conditions.restart(idx, self.stage, self.stages)

@@ -81,9 +81,10 @@ class SayCan:
 
     def run(self, plan: Sequence[tuple[str, str]], seed: int) -> dict[str, Any]:
         self.env.reset(seed=seed)
-        self.gripper, self.steps = OPEN, 0
+        held = self.task.held_at_start  # an object the episode starts with in the hand
+        self.gripper, self.steps = (OPEN if held is None else CLOSED), 0
         env0 = torch.tensor([0])
-        held, failures, mp_time, reasons = None, 0, 0.0, []
+        failures, mp_time, reasons = 0, 0.0, []
         for region, condition in plan:
             outcome = self.sequencer.move_to(region, condition, env0,
                                              held=held if condition == "place" else None)

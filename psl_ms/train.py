@@ -327,9 +327,9 @@ class Workspace:
         `bootstrap` (default): the critic's own estimate, as DrQ-v2 on DeepMind Control (which
         never terminates); `absorbing`: success's reward forever after, r / (1 - γ), as an
         absorbing state; `terminal`: nothing more."""
-        mode = self.cfg.train.get("success_value", "bootstrap")
+        mode = self.cfg.train.success_value
         if mode == "absorbing":
-            forever = reward / (1 - float(self.cfg.agent.get("discount", 0.99)))
+            forever = reward / (1 - float(self.cfg.agent.discount))
             return torch.where(terminated.to(reward.device), forever, reward), terminated
         if mode == "bootstrap":
             return reward, torch.zeros_like(terminated)

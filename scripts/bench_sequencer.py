@@ -9,6 +9,17 @@ registered, this project's task scenes (`--tasks`). Every query's start and goal
 exact model (FCL on the simulator's hulls, with `--clearance`). Each successful path is then run
 in the simulator through `pd_joint_pos`, counting contacts of the arm with any other actor.
 
+Obstructed scenes (`--obstructed`, the Obstructed Suite's tasks): each query is the task's own
+first Seq move, from the arm's start at reset to the Sequencer's target of the reference plan's
+first stage (simulator estimates): for a grasp, its planned leg, to `motion.grasp_approach`
+above the target with the target an obstacle (the short descent after it is not planned); for
+OS-Assembly's place, the leg in the hand from the start rides with it (ours holds its points,
+mplib an attached box). Both planners get the same goal: the one our goal selection picks for
+the target (IK seeds near the start, free in the cloud), else the teleport's IK. Also
+reported per query: whether the straight joint-space line between start and goal is in
+collision (the exact model), i.e. whether the obstacles matter. Paths run from a fresh reset;
+contacts of a held object count as the arm's.
+
 Held-object queries (`--held-tasks`, `--held-queries`): on a PSL task, grasp the first item of
 the reference plan (teleport to the grasp, then SayCan's primitives: lower, close, lift), then
 move it to the place target twice from the same state (a fresh, identical episode each): by the
@@ -22,6 +33,8 @@ ended in its target and how far from where the teleport's place left it.
     python scripts/bench_sequencer.py --scenes 4 --queries 3 --no-exec   # quick look
     python scripts/bench_sequencer.py --cloud camera  # against the cameras' partial cloud
     python scripts/bench_sequencer.py --scenes 0 --tasks none --held-queries 5   # carry only
+    python scripts/bench_sequencer.py --scenes 0 --tasks none --held-queries 0 \
+        --obstructed-scenes 3                        # the Obstructed Suite's moves only
 
 Ends with one JSON line of the figures.
 """
@@ -44,6 +57,7 @@ import torch  # noqa: E402
 from mani_skill.envs.tasks.tabletop.pick_cube import PickCubeEnv  # noqa: E402
 from mani_skill.utils.building import actors  # noqa: E402
 from mani_skill.utils.registration import register_env  # noqa: E402
+from mani_skill.utils.structs.pose import Pose  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 
 from psl_ms.sequencing.motion.config import MotionConfig  # noqa: E402
@@ -160,14 +174,27 @@ class MplibPeer:
     def set_scene(self, points: np.ndarray) -> float:
         start = time.perf_counter()
         self.planner.update_point_cloud(points, radius=self.radius)
+        self.use_attach = False
         return time.perf_counter() - start
+
+    def attach(self, task, actor) -> None:
+        """Attach the held actor's world-axis bounding box to the TCP, where it is now."""
+        body = actor._objs[0].find_component_by_type(sapien.physx.PhysxRigidBaseComponent)
+        lo, hi = (np.array(v) for v in body.compute_global_aabb_tight())
+        tcp = task.agent.tcp_pose
+        centre = sapien.Pose(p=((lo + hi) / 2).tolist(), q=tcp.q[0].tolist())
+        local = sapien.Pose(tcp.p[0].tolist(), tcp.q[0].tolist()).inv() * centre
+        rot = local.to_transformation_matrix()[:3, :3]
+        size = np.abs(rot.T) @ (hi - lo)  # the box's extent in the TCP frame
+        self.planner.update_attached_box(size.tolist(), [*local.p, *local.q])
+        self.use_attach = True
 
     def plan(self, q_start: np.ndarray, q_goal: np.ndarray, finger: float = 0.04):
         full = lambda q: np.concatenate([q, [finger, finger]])  # noqa: E731
         start = time.perf_counter()
         result = self.planner.plan_qpos_to_qpos(
             [full(q_goal)], full(q_start), time_step=self.dt, use_point_cloud=True,
-            planning_time=self.planning_time)
+            use_attach=getattr(self, "use_attach", False), planning_time=self.planning_time)
         elapsed = time.perf_counter() - start
         ok = result["status"] == "Success"
         return ok, elapsed, (result["position"][:, :7] if ok else None), result["status"]
@@ -183,12 +210,14 @@ def without_base(mover: Mover, cloud: np.ndarray, clearance: float = 0.03) -> np
     return cloud[~near]
 
 
-def camera_cloud(env, perceiver: Perceiver) -> np.ndarray:
+def camera_cloud(env, perceiver: Perceiver, leave_out=()) -> np.ndarray:
     """The scene as the two global RGB-D cameras see it (robot removed, cleaned, voxelised):
-    what the Seq module plans against; the sides the cameras do not see are missing."""
+    what the Seq module plans against; the sides the cameras do not see are missing.
+    `leave_out`: actors whose pixels go with the robot's (a grasp target, a held object)."""
     task = env.unwrapped
     views = capture_cameras(task, list(perceiver.cfg.cameras))
     robot = sorted(int(link.per_scene_id[0]) for link in task.agent.robot.links)
+    robot += sorted(int(a.per_scene_id[0]) for a in leave_out)
     return perceiver.observe(views, {}, robot).scene_cloud.cpu().numpy()
 
 
@@ -323,6 +352,135 @@ def run_held_queries(tasks: list[str], count: int, seed: int, planning_time: flo
     return rows
 
 
+OBSTRUCTED = "ObstructedLift-v1,ObstructedPush-v1,ObstructedAssembly-v1"
+
+
+def run_query(env, env_id: str, scene: int, mover: Mover, peer, query: dict, cfg, vel, acc,
+              args, seed: int) -> dict:
+    """Plan one obstructed query with both planners, check the paths exactly, run each from a
+    fresh reset (the held object back in the hand) and count contacts."""
+    q_start, q_goal = query["q_start"], query["q_goal"]
+    row = dict(env=env_id, scene=scene, obstructed=True, region=query["region"],
+               held=bool(query["carried"]), straight_collides=query["straight_collides"])
+    t0 = time.perf_counter()
+    dense0 = mover.checker.dense_checks
+    out = mover.plan_joints(q_start, q_goal)
+    row.update(ours_ok=out.success, ours_s=time.perf_counter() - t0,
+               ours_dense=mover.checker.dense_checks - dense0, ours_scene_s=query["scene_s"],
+               ours_checks=out.checks, ours_check_s=out.checks / max(out.checks_per_s, 1e-9),
+               ours_status=out.planner_status, ours_failure=out.failure,
+               ours_fallback=out.fallback)
+    paths = {}
+    if out.success:
+        row["ours_exact_ok"] = exact_path_ok(mover, out.path)
+        dt = float(env.unwrapped.control_timestep)
+        paths["ours"] = parameterize(out.path, vel, acc, dt).positions[1:]
+    if peer is not None:
+        ok, secs, positions, status = peer.plan(q_start, q_goal)
+        row.update(mplib_ok=ok, mplib_s=secs, mplib_status=status,
+                   mplib_scene_s=query["peer_scene_s"])
+        if ok:
+            row["mplib_exact_ok"] = exact_path_ok(mover, positions)
+            paths["mplib"] = positions
+    if not args.no_exec:
+        for name, positions in paths.items():
+            env.reset(seed=seed)
+            task = env.unwrapped
+            carried = query["carried"]  # the same actors: a reset does not rebuild the scene
+            run = execute_path(env, positions, cfg.settle_steps, cfg.joint_tolerance,
+                               allowed=query["allowed"] + carried, carried=carried)
+            row.update({f"{name}_contacts": sum(run.contacts.values()),
+                        f"{name}_contact_actors": sorted(run.contacts),
+                        f"{name}_reached": run.success})
+            if carried:
+                row[f"{name}_still_held"] = bool(task.agent.is_grasping(carried[0])[0])
+    print(json.dumps({k: (round(v, 4) if isinstance(v, float) else v)
+                      for k, v in row.items()}), flush=True)
+    return row
+
+
+def obstructed_summary(rows: list[dict]) -> dict:
+    """Per obstructed task: queries, straight lines in collision, and for each planner the
+    successes, median time and executed contacts (sub-steps, paths with any)."""
+    out = {}
+    for env_id in sorted({r["env"] for r in rows if r.get("obstructed")}):
+        mine = [r for r in rows if r.get("obstructed") and r["env"] == env_id]
+        entry = dict(queries=len(mine),
+                     straight_collides=int(sum(r["straight_collides"] for r in mine)))
+        for name in ("ours", "mplib"):
+            done = [r for r in mine if f"{name}_ok" in r]
+            if not done:
+                continue
+            ran = [r for r in done if f"{name}_contacts" in r]
+            entry[name] = dict(
+                success=int(sum(r[f"{name}_ok"] for r in done)),
+                median_s=float(np.median([r[f"{name}_s"] for r in done])),
+                exec_paths=len(ran),
+                exec_contact_substeps=int(sum(r[f"{name}_contacts"] for r in ran)),
+                exec_paths_with_contacts=int(sum(r[f"{name}_contacts"] > 0 for r in ran)),
+                exec_reached=int(sum(r[f"{name}_reached"] for r in ran)),
+                exact_invalid_paths=int(sum(not r.get(f"{name}_exact_ok", True)
+                                            for r in done if r[f"{name}_ok"])))
+            held = [r for r in ran if f"{name}_still_held" in r]
+            if held:
+                entry[name]["still_held"] = int(sum(r[f"{name}_still_held"] for r in held))
+        out[env_id] = entry
+    return out
+
+
+def obstructed_query(env, mover: Mover, peer, seed: int, spacing: float,
+                     cloud_kind: str, perceiver, approach: float) -> dict | None:
+    """The task's first Seq move after `env.reset(seed)`: start, goal (a grasp's `approach`
+    above its target), the cloud less the held object (attached to the hand instead),
+    straight-line check. Leaves the planners set up for it; returns the query, or None where
+    the IK finds no goal."""
+    from psl_ms.sequencing.motion import TeleportMover
+    from psl_ms.sequencing.sequencer import Sequencer
+
+    task = env.unwrapped
+    env.reset(seed=seed)
+    region, condition = task.reference_plan[0]
+    held = task.held_at_start if condition == "place" else None
+    seq = Sequencer(task, {"estimates": "sim", "motion": {"mode": "teleport"}})
+    target, _ = seq.target(region, condition, held)
+    if condition != "place":
+        raw = target.raw_pose.clone()
+        raw[:, 2] += approach
+        target = Pose.create(raw)
+    goal, ok = TeleportMover(task, seq.motion).solve_ik(target, torch.tensor([0]))
+    if not bool(ok[0]):
+        return None
+    q_start = task.agent.robot.get_qpos()[0, :7].cpu().numpy().astype(np.float64)
+    q_goal = goal[0].cpu().numpy().astype(np.float64)
+    target_world = target.to_transformation_matrix()[0].cpu().numpy().astype(np.float64)
+    free: list = []  # the grasp's approach leg keeps its target an obstacle
+    carried = list(task.vocabulary[held]) if held else []
+    mover.base = base_pose(env)
+    mover.release()
+    if cloud_kind == "sim":
+        cloud = sim_scene_points(env, exclude=free + carried, spacing=spacing, seed=seed)
+    else:
+        cloud = camera_cloud(env, perceiver, leave_out=free + carried)
+    cloud = without_base(mover, cloud)
+    scene_s = mover.set_scene(cloud, q=q_start)
+    peer_scene_s = peer.set_scene(cloud) if peer is not None else None
+    if held:
+        mine = {id(a) for a in carried}
+        mover.hold(sim_scene_points(env, spacing=spacing, seed=seed,
+                                    exclude=[a for a in task.scene.actors.values()
+                                             if id(a) not in mine]), q_start)
+        if peer is not None:
+            peer.attach(task, carried[0])
+    chosen = mover.select_goal(np.linalg.inv(mover.base) @ target_world, q_start)
+    if not chosen.failure and chosen.approach is None:
+        q_goal = np.asarray(chosen.q, dtype=np.float64)
+    line = np.linspace(q_start, q_goal, max(2, int(np.ceil(np.abs(q_goal - q_start).max()
+                                                            / 0.02))))
+    return dict(q_start=q_start, q_goal=q_goal, allowed=free, carried=carried,
+                scene_s=scene_s, peer_scene_s=peer_scene_s, region=region,
+                straight_collides=not exact_path_ok(mover, line, stride=1))
+
+
 def summary(times, success, extra) -> dict:
     t = np.array(times)
     return dict(success_rate=float(np.mean(success)) if success else 0.0,
@@ -348,6 +506,10 @@ def main() -> None:
     ap.add_argument("--no-exec", action="store_true", help="skip execution in the simulator")
     ap.add_argument("--no-mplib", action="store_true")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--obstructed", default=OBSTRUCTED,
+                    help="Obstructed Suite tasks whose first Seq move is a query (none: skip)")
+    ap.add_argument("--obstructed-scenes", type=int, default=2,
+                    help="episodes (seeds) of each obstructed task")
     ap.add_argument("--held-tasks", default="PickPlaceCan-v1",
                     help="PSL tasks for held-object queries (none: skip)")
     ap.add_argument("--held-queries", type=int, default=3, help="held-object queries per task")
@@ -366,6 +528,9 @@ def main() -> None:
         import psl_ms.tasks  # noqa: F401  (registers the project's tasks)
 
         envs += [(t, args.task_scenes) for t in args.tasks.split(",") if t in REGISTERED_ENVS]
+        if args.obstructed_scenes > 0:
+            envs += [(t, -args.obstructed_scenes) for t in args.obstructed.split(",")
+                     if t in REGISTERED_ENVS]
         held_tasks = [t for t in args.held_tasks.split(",") if t in REGISTERED_ENVS]
     except ImportError:
         pass
@@ -387,6 +552,21 @@ def main() -> None:
         vel = mover.model.velocity_limits * cfg.velocity_scale
         acc = mover.model.acceleration_limits * cfg.acceleration_scale
         peer = None if args.no_mplib else MplibPeer(env, budget, vel, acc, args.spacing)
+        if n_scenes < 0:  # an Obstructed Suite task: its own Seq moves
+            for scene in range(-n_scenes):
+                seed = args.seed * 1000 + scene
+                query = obstructed_query(env, mover, peer, seed, args.spacing, args.cloud,
+                                         perceiver, cfg.grasp_approach)
+                if query is None:
+                    continue
+                scene_times.append(query["scene_s"])
+                if peer is not None:
+                    peer_scene_times.append(query["peer_scene_s"])
+                rows.append(run_query(env, env_id, scene, mover, peer, query, cfg, vel, acc,
+                                      args, seed))
+            mover.release()
+            env.close()
+            continue
         for scene in range(n_scenes):
             env.reset(seed=args.seed * 1000 + scene)
             sides = arrange_walls(env, rng) if env_id == "PSLBenchWalls-v1" else None
@@ -473,7 +653,7 @@ def main() -> None:
     result = dict(bench="sequencer", cloud=args.cloud, queries=len(rows), planning_time_s=budget,
                   envs=[e for e, _ in envs], cpus=os.cpu_count(),
                   load_average_start=load_start, load_average_end=os.getloadavg()[0], ours=ours,
-                  held=held_summary(held_rows))
+                  held=held_summary(held_rows), obstructed=obstructed_summary(rows))
     if not args.no_mplib:
         peer_side = side("mplib")
         peer_side.update(checks_per_s=None,

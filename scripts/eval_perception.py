@@ -171,7 +171,6 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
         env.close()
         return None
     checker = StageConditions(overrides)
-    stage_params = task.condition_params()
     counts: dict[str, dict[str, int]] = {}
     events: dict[str, dict[str, Any]] = {}
     state: dict[str, Any] = {}
@@ -202,10 +201,11 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
         if k >= len(plan):
             return
         label, name = plan[k]
-        held = next((lab for lab, c in reversed(plan[:k]) if c == "grasp"), None)
-        # The task's own thresholds (`condition_params()`), as PSLEnv uses.
+        held = next((lab for lab, c in reversed(plan[:k]) if c == "grasp"),
+                    getattr(task, "held_at_start", None))
+        # The task's own thresholds (`stage_params()`), as PSLEnv uses.
         stage = Stage(label, held=held if name == "place" else None,
-                      params=stage_params.get(name, {}))
+                      params=task.stage_params(label, name))
         state["step"] += 1
         first = state["first"]
         sim_met = checker.met(name, TruthSnapshot.capture(env), state["start"][1], stage)

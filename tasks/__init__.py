@@ -7,7 +7,7 @@ import os
 
 os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
 
-from . import metaworld, obstructed, robosuite  # noqa: E402,F401  (registers the tasks)
+from . import kitchen, metaworld, obstructed, robosuite  # noqa: E402,F401  (registers the tasks)
 from .base import PSLTaskEnv  # noqa: E402
 from .names import TASKS, TaskSpec, resolve, spec  # noqa: E402
 

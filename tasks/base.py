@@ -65,6 +65,9 @@ class PSLTaskEnv(BaseEnv):
     grasp_part: ClassVar[str] = "centre"
     """Where a grasp closes: `centre` (over the object) or `handle` (the narrow end of its
     points; see `grasp_site` for the privileged one)."""
+    held_at_start: ClassVar[str | None] = None
+    """The label of an object the episode starts with in the hand (already grasped at reset):
+    what a first-stage place carries when no grasp came before it."""
     oracle: ClassVar[type | None] = None
     """The privileged scripted solution (a `tasks.oracle.Oracle` subclass) proving the task
     solvable."""
@@ -103,6 +106,12 @@ class PSLTaskEnv(BaseEnv):
         compartment's extent for `place`) over the generic defaults, derived from the task's
         geometry; none by default."""
         return {}
+
+    def stage_params(self, region: str, condition: str) -> dict[str, Any]:
+        """Thresholds of the stage acting on `region` with `condition`: the condition's
+        `condition_params` unless the task tells its stages apart (a kitchen chain's turns
+        of knobs with different goals)."""
+        return self.condition_params().get(condition, {})
 
     @property
     def vocabulary(self) -> dict[str, list[Entity]]:

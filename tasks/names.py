@@ -3,9 +3,9 @@
 A built task says what it is on its own class (`PSLTaskEnv.paper_name`, `description`,
 `reference_plan`, `labels`, `aliases`); :func:`resolve` finds it in ManiSkill's registry by any
 of its names, so `NutAssembly`, `RS-NutAssembly` and `NutAssembly-v1` all name the same task,
-and a task registered in a file of its own is found with no change here. `NOT_BUILT` keeps the
-paper's tasks that have no class yet (their Appendix F descriptions and GPT-4 plans verbatim), so
-that `TASKS`, the whole benchmark, stays the paper's 23 for the planner's evaluation.
+and a task registered in a file of its own is found with no change here. `NOT_BUILT` keeps
+benchmark tasks that have no class yet (empty now: all of the paper's 23 are built), so that
+`TASKS`, the whole benchmark, stays complete for the planner's evaluation.
 """
 
 from __future__ import annotations
@@ -57,50 +57,9 @@ def registered_ids() -> list[str]:
     return list(registered())
 
 
-NOT_BUILT: tuple[TaskSpec, ...] = (
-    # Meta-World
-    TaskSpec("MW-Assembly", "MWAssembly-v1", "metaworld", "put the green wrench on the maroon peg.",
-             (("green wrench", "grasp"), ("maroon peg", "place")), ("green wrench", "maroon peg"),
-             reply="[(“green wrench”, “grasp”), (“maroon peg”, “place”)]"),
-    TaskSpec("MW-Disassemble", "MWDisassemble-v1", "metaworld",
-             "remove the green wrench from the peg.",
-             (("green wrench", "grasp"),), ("green wrench", "peg"),
-             reply="[(“green wrench”, “grasp”)]"),
-    TaskSpec("MW-Hammer", "MWHammer-v1", "metaworld", "use the red hammer to push in the nail.",
-             (("red hammer", "grasp"), ("nail", "push")), ("red hammer", "nail"),
-             reply="[(“red hammer”, “grasp”), (“nail”, “push”)]"),
-    # Kitchen
-    TaskSpec("K-Microwave", "KitchenMicrowave-v1", "kitchen", "pull the microwave door open.",
-             (("microwave door handle", "open"),), ("microwave door handle", "microwave"),
-             aliases=("Kitchen-Microwave",),
-             reply="[(“microwave door handle”, “open”)]"),
-    TaskSpec("K-Slide", "KitchenSlide-v1", "kitchen",
-             "use the rightmost vertical bar to slide the door.",
-             (("rightmost vertical bar", "open"),), ("rightmost vertical bar", "slide cabinet"),
-             aliases=("Kitchen-Slide",),
-             reply="[(“rightmost vertical bar”, “open”)]"),
-    TaskSpec("K-Light", "KitchenLight-v1", "kitchen",
-             "use the round knob to flick the light switch.",
-             (("knob", "turn"),), ("knob", "light switch"), aliases=("Kitchen-Light",),
-             reply="[(“knob”, “turn”)]"),
-    TaskSpec("K-Burner", "KitchenBurner-v1", "kitchen",
-             "rotate the top left burner with the red tip.",
-             (("top left burner with the red tip", "turn"),),
-             ("top left burner with the red tip",), aliases=("Kitchen-Burner",),
-             reply="[(“top left burner with the red tip”, “turn”)]"),
-    TaskSpec("K-Kettle", "KitchenKettle-v1", "kitchen", "move the kettle forward.",
-             (("kettle", "push"),), ("kettle",), aliases=("Kitchen-Kettle",),
-             reply="[(“kettle”, “push”)]"),
-    # Obstructed Suite
-    TaskSpec("OS-Assembly", "ObstructedAssembly-v1", "obstructed",
-             "move the table leg, which is already in your hand, into the empty hole.",
-             (("empty hole", "place"),), ("empty hole", "table leg", "table top"),
-             reply="[(“empty hole’, “place”)]"),
-    TaskSpec("OS-Push", "ObstructedPush-v1", "obstructed",
-             "push the red block onto the green circle.",
-             (("red block", "grasp"),), ("red block", "green circle"),
-             reply="[(“red block”, “grasp”)]"),
-)
+NOT_BUILT: tuple[TaskSpec, ...] = ()
+"""The paper's tasks with no class yet: none since every suite was built. A new benchmark's
+unbuilt tasks go here, so that the planner's evaluation covers them before their classes exist."""
 
 
 def _key(name: str) -> str:

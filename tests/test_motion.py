@@ -221,6 +221,49 @@ def test_held_object_is_checked(model):
     assert checker.valid_one(raised)
 
 
+def test_a_held_object_the_cameras_do_not_see_rides_as_nothing(mover):
+    """A bread slice hidden between the fingers has no points: the plan goes on without it."""
+    assert not mover.hold(np.zeros((0, 3)), REST_QPOS)
+    assert mover.checker.attached is None
+    assert mover.hold(grid((0.3, 0.32), (0.0, 0.02), (0.3, 0.32)), REST_QPOS)
+    assert mover.checker.attached is not None
+    mover.release()
+
+
+def _carry(mover: Mover, wall_top: float):
+    """Hold an 8 cm box under the TCP at one side of a wall; aim for the other side."""
+    wall = grid((0.3, 0.7), (-0.01, 0.01), (0.0, wall_top), 0.0075)
+    mover.release()
+    mover.set_scene(np.concatenate([TABLE, wall]))
+    q_start = mover.select_goal(top_down_pose([0.5, -0.2, 0.3], REST_CLOSING), REST_QPOS).q
+    tcp = mover.tcp_pose(q_start)[:3, 3]
+    box = grid((tcp[0] - 0.02, tcp[0] + 0.02), (tcp[1] - 0.02, tcp[1] + 0.02),
+               (tcp[2] - 0.1, tcp[2] - 0.02), 0.005)
+    assert mover.hold(box, q_start)
+    target = top_down_pose([0.45, 0.2, 0.2], REST_CLOSING + 0.5)
+    return q_start, target
+
+
+def test_a_held_object_is_carried_level_over_a_low_wall(mover):
+    q_start, target = _carry(mover, wall_top=0.15)
+    out, _ = mover.plan(q_start, target)
+    mover.release()
+    assert out.success and out.planner_status == "level"
+    tilts = [np.degrees(np.arccos(-mover.tcp_pose(q)[2, 2])) for q in out.path]
+    assert max(tilts) < 1.0  # the hand stays upright all the way
+    end = mover.tcp_pose(out.path[-1])
+    assert np.linalg.norm(end[:3, 3] - target[:3, 3]) < 1e-3
+    assert np.abs(end[:3, :3] - target[:3, :3]).max() < 1e-2
+
+
+def test_a_carry_the_level_way_cannot_make_is_planned(mover):
+    q_start, target = _carry(mover, wall_top=0.6)  # above every level height tried
+    assert mover.level_path(q_start, target) is None
+    out, _ = mover.plan(q_start, target)
+    mover.release()
+    assert out.success and out.planner_status in ("solved", "direct")
+
+
 def test_config_rejects_unknown_keys():
     from psl_ms.tasks.base import PSLTaskEnv
     from psl_ms.tasks.robosuite.door import DoorEnv

@@ -1,6 +1,6 @@
-"""The Meta-World and Obstructed suites' tasks (MWBinPicking, ObstructedLift): ManiSkill's
-conventions (every obs mode and Panda control mode steps, state round-trips), the success checks
-on placed poses, the cameras, and that ObstructedLift's walls make motion planning matter."""
+"""The Meta-World and Obstructed suites' first tasks (MWBinPicking, ObstructedLift): the success
+checks on placed poses, the cameras, and that ObstructedLift's walls make motion planning
+matter. ManiSkill's conventions for every registered task are in tests/test_tasks.py."""
 
 import numpy as np
 import pytest
@@ -12,7 +12,6 @@ from psl_ms.tasks.names import NOT_BUILT, registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 NEW = ["MWBinPicking-v1", "ObstructedLift-v1"]
-SMALL_CAMERAS = dict(width=64, height=64)
 
 
 def place(actor, xyz) -> None:
@@ -39,67 +38,6 @@ def test_paper_names_resolve():
         assert resolve(name) == "MWBinPicking-v1"
     for name in ("OS-Lift", "ObstructedLift", "ObstructedLift-v1"):
         assert resolve(name) == "ObstructedLift-v1"
-
-
-@pytest.mark.render
-@pytest.mark.parametrize("env_id", NEW)
-@pytest.mark.parametrize("obs_mode", ["state", "state_dict", "rgb+depth+segmentation"])
-def test_each_obs_mode_steps(make_env, env_id, obs_mode):
-    kwargs = (
-        {}
-        if obs_mode.startswith("state")
-        else dict(render_backend="cpu", sensor_configs=SMALL_CAMERAS)
-    )
-    env = make_env(env_id, obs_mode=obs_mode, **kwargs)
-    obs, _ = env.reset(seed=0)
-    for _ in range(2):
-        obs, reward, *_ = env.step(env.action_space.sample())
-        assert torch.isfinite(reward).all()
-    if obs_mode == "rgb+depth+segmentation":
-        cams = obs["sensor_data"]
-        assert {"global_left", "global_right", "hand_camera"} <= set(cams)
-        for cam in cams.values():
-            assert cam["rgb"].shape[1:] == (64, 64, 3)
-            assert cam["depth"].shape[1:] == (64, 64, 1)
-            assert cam["segmentation"].shape[1:] == (64, 64, 1)
-    elif obs_mode == "state":
-        assert torch.isfinite(obs).all()
-
-
-@pytest.mark.parametrize("env_id", NEW)
-@pytest.mark.parametrize("control_mode", ["pd_ee_delta_pose", "pd_ee_pose", "pd_joint_pos"])
-def test_each_panda_control_mode_steps(make_env, env_id, control_mode):
-    env = make_env(env_id, control_mode=control_mode)
-    env.reset(seed=0)
-    task = env.unwrapped
-    for _ in range(3):
-        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        assert torch.isfinite(reward).all() and torch.isfinite(obs).all()
-        r = task.compute_normalized_dense_reward(obs, None, info)
-        assert ((0 <= r) & (r <= 1)).all()
-        assert "success" in info
-
-
-@pytest.mark.parametrize("env_id", NEW)
-def test_state_dict_round_trips(make_env, env_id):
-    env = make_env(env_id)
-    task = env.unwrapped
-    env.reset(seed=3)
-    for _ in range(3):
-        env.step(env.action_space.sample())
-    saved = task.get_state_dict()
-    poses = {label: task.object_pose(label).raw_pose.clone() for label in task.vocabulary}
-    qpos = task.agent.robot.get_qpos().clone()
-    for _ in range(5):
-        env.step(env.action_space.sample())
-    task.set_state_dict(saved)
-    for label, pose in poses.items():
-        assert torch.allclose(task.object_pose(label).raw_pose, pose, atol=1e-6), label
-    assert torch.allclose(task.agent.robot.get_qpos(), qpos, atol=1e-6)
-    again = task.get_state_dict()
-    for key in ("actors", "articulations"):
-        for name, value in saved[key].items():
-            assert torch.allclose(again[key][name], value, atol=1e-6), name
 
 
 # ------------------------------------------------------------------------- MW-Bin-Picking

@@ -43,6 +43,61 @@ def test_builds_steps_and_seeds(make_env, env_id):
     assert ((0 <= normalized) & (normalized <= 1)).all()
 
 
+# Each obs mode and each Panda control mode once per task, three builds: (obs, control) pairs.
+MODES = [("rgb+depth+segmentation", "pd_ee_delta_pose"), ("state_dict", "pd_ee_pose"),
+         ("state", "pd_joint_pos")]
+
+
+@pytest.mark.render
+@pytest.mark.parametrize("env_id", BUILT)
+def test_each_obs_mode_and_panda_control_mode_steps(make_env, env_id):
+    for obs_mode, control_mode in MODES:
+        pixels = obs_mode.startswith("rgb")
+        kwargs = dict(render_backend="cpu", sensor_configs=dict(width=32, height=32)) \
+            if pixels else {}
+        env = make_env(env_id, obs_mode=obs_mode, control_mode=control_mode, **kwargs)
+        task = env.unwrapped
+        env.reset(seed=0)
+        for _ in range(2):
+            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            assert torch.isfinite(reward).all(), (obs_mode, control_mode)
+            normalized = task.compute_normalized_dense_reward(obs, None, info)
+            assert ((0 <= normalized) & (normalized <= 1)).all(), control_mode
+            assert "success" in info
+        if pixels:
+            cams = obs["sensor_data"]
+            assert {"global_left", "global_right", "hand_camera"} <= set(cams)
+            for cam in cams.values():
+                assert cam["rgb"].shape[1:] == (32, 32, 3)
+                assert cam["depth"].shape[1:] == (32, 32, 1)
+                assert cam["segmentation"].shape[1:] == (32, 32, 1)
+        elif obs_mode == "state":
+            assert torch.isfinite(obs).all()
+        env.close()
+
+
+@pytest.mark.parametrize("env_id", BUILT)
+def test_state_dict_round_trips(make_env, env_id):
+    env = make_env(env_id)
+    task = env.unwrapped
+    env.reset(seed=3)
+    for _ in range(3):
+        env.step(env.action_space.sample())
+    saved = task.get_state_dict()
+    poses = {label: task.object_pose(label).raw_pose.clone() for label in task.vocabulary}
+    qpos = task.agent.robot.get_qpos().clone()
+    for _ in range(5):
+        env.step(env.action_space.sample())
+    task.set_state_dict(saved)
+    for label, pose in poses.items():
+        assert torch.allclose(task.object_pose(label).raw_pose, pose, atol=1e-6), label
+    assert torch.allclose(task.agent.robot.get_qpos(), qpos, atol=1e-6)
+    again = task.get_state_dict()
+    for key in ("actors", "articulations"):
+        for name, value in saved[key].items():
+            assert torch.allclose(again[key][name], value, atol=1e-6), name
+
+
 @pytest.mark.parametrize("env_id", NUT_TASKS)
 def test_nut_on_peg_is_success_and_beside_is_not(make_env, env_id):
     env = make_env(env_id)

@@ -5,15 +5,17 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import field
 from typing import Any, Protocol
+
+from psl_ms.settings import defaults_from
 
 from .backends.local_llm import LocalConfig
 from .backends.openai_api import OpenAIConfig, is_configured
 from .base import BackendUnavailable, EmptyPlanError, Plan, PlanError, PlanRequest
-from .cache import DEFAULT_DIR, PlanCache
+from .cache import PlanCache
 from .parser import filter_steps, parse_reply
-from .prompt import CONDITIONS, build_prompt
+from .prompt import build_prompt
 
 log = logging.getLogger(__name__)
 
@@ -31,17 +33,17 @@ class Backend(Protocol):
     def complete(self, request: PlanRequest) -> str: ...
 
 
-@dataclass
+@defaults_from("planner/default.yaml", "cache")
 class CacheConfig:
-    enabled: bool = True
-    dir: str = DEFAULT_DIR
+    enabled: bool
+    dir: str
 
 
-@dataclass
+@defaults_from("planner/default.yaml")
 class PlannerConfig:
-    backend: str = "auto"
+    backend: str
     """auto: cache → the configured OpenAI-compatible endpoint (if any) → local."""
-    conditions: list[str] = field(default_factory=lambda: list(CONDITIONS))
+    conditions: list[str]
     cache: CacheConfig = field(default_factory=CacheConfig)
     openai: OpenAIConfig = field(default_factory=OpenAIConfig)
     local: LocalConfig = field(default_factory=LocalConfig)

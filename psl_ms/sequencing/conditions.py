@@ -25,23 +25,11 @@ from typing import Any
 import torch
 
 from psl_ms.sequencing.perception import Scene, plane_basis, principal_axis_angle
+from psl_ms.settings import shipped
 
-DEFAULTS: dict[str, dict[str, Any]] = {
-    "grasp": {"min_rise": 0.01, "cage_margin": 0.005, "cage_lateral": 0.03,
-              "cage_palm_depth": 0.04, "min_caged_points": 3, "tight_tol": 0.015},
-    "place": {"xy_tol": 0.03, "xy_box": None, "dz_min": -0.10, "dz_max": 0.05,
-              "require_release": True},
-    "push": {"distance": 0.05, "direction": None},
-    "open": {"threshold": 0.3, "joint": "revolute", "hinge_point": None,
-             "hinge_axis": (0.0, 0.0, 1.0), "closed_reference": None, "closed_qpos": None,
-             "joint_label": None},
-    "close": {"threshold": 0.1, "joint": "revolute", "hinge_point": None,
-              "hinge_axis": (0.0, 0.0, 1.0), "closed_reference": None, "closed_qpos": None,
-              "joint_label": None},
-    "turn": {"threshold": 0.5, "axis": (0.0, 0.0, 1.0), "zero_angle": None, "zero_qpos": None,
-             "joint_label": None},
-}
-"""Per-condition defaults; `conditions.<name>` in the config and `stage.params` override them."""
+DEFAULTS: dict[str, dict[str, Any]] = shipped("sequencer/default.yaml", "conditions")
+"""Per-condition defaults (the yaml's); a task's `condition_params()`, a run's
+`conditions.<name>` and `stage_params` override them."""
 
 PAD_OFFSET = 0.0455
 """Fingertip pad centre (inner face) along the Panda finger link's z axis."""

@@ -19,46 +19,48 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import torch
 
-from psl_ms.sequencing.configs import config_kwargs
 from psl_ms.sequencing.segmentation import ROBOT_BIT, label_bit, make_segmenter
+from psl_ms.settings import config_kwargs, defaults_from
 
 MAX_LABELS = 62
 
 
-@dataclass
+@defaults_from("sequencer/default.yaml", "perception")
 class PerceptionConfig:
-    cameras: tuple[str, ...] = ("global_left", "global_right")
-    workspace: tuple[tuple[float, float], ...] = ((-0.8, 0.8), (-0.8, 0.8), (-0.02, 1.2))
+    cameras: tuple[str, ...]
+    workspace: tuple[tuple[float, float], ...]
     """Crop box, world (x, y, z) bounds in metres; keeps the table top, drops the floor."""
-    voxel_size: float = 0.005
-    outlier_neighbors: int = 20
-    outlier_std_ratio: float = 2.0
-    outlier_scope: str = "label"
+    voxel_size: float
+    outlier_neighbors: int
+    outlier_std_ratio: float
+    outlier_scope: str
     """`label`: each label's points are tested on their own (also drops a mask's stray bleed);
-    `scene`: labels are read from one test over every non-robot point. Measured on the benchmark
-    scenes (scripts/eval_perception.py): `scene` was 1-5 mm more accurate at reset, but its
-    statistics are the dense surfaces': the few points of a can half hidden in the fingers fell
-    out as outliers and the vision grasp condition never held (agreement 75 %, from 98 %)."""
-    min_points: int = 5
+    `scene`: labels are read from one test over every non-robot point. `scene`'s statistics
+    are the dense surfaces': the few points of a can half hidden in the fingers fall out as
+    outliers, and the vision grasp condition stops holding (BENCHMARKS.md, perception)."""
+    min_points: int
     """A target with fewer points than this after cleaning gets no estimate (confidence 0)."""
-    full_confidence_points: int = 50
-    position_estimator: str = "bbox"
+    full_confidence_points: int
+    position_estimator: str
     """`bbox`: centre of the points' 2nd–98th percentile box; `mean`: their mean (the paper's).
     Cameras see one side of an object, so the mean leans towards them and up by about a quarter
     of its size (1–3 cm here); the box of an outlined object is centred on it (≤ 1 cm)."""
-    pose_noise_sigma: float = 0.0
+    pose_noise_sigma: float
     """Std of zero-mean Gaussian noise added to each position estimate (paper Table 4)."""
-    noise_seed: int | None = None
-    max_depth: float = 10.0
-    segmentation: dict = field(default_factory=lambda: {"backend": "sim"})
+    noise_seed: int | None
+    max_depth: float
+    segmentation: dict
 
     def __post_init__(self):
+        self.cameras = tuple(self.cameras)
+        self.workspace = tuple(tuple(float(v) for v in b) for b in self.workspace)
+        self.segmentation = dict(self.segmentation or {})
         if self.position_estimator not in ("mean", "bbox"):
             raise ValueError(f"position_estimator must be mean or bbox, "
                              f"not {self.position_estimator!r}")
@@ -70,14 +72,7 @@ class PerceptionConfig:
         """Build from a Hydra/OmegaConf node, a mapping or an instance; unknown keys are errors."""
         if isinstance(cfg, cls):
             return cfg
-        kw = config_kwargs(cls, cfg, "perception")
-        if "cameras" in kw:
-            kw["cameras"] = tuple(kw["cameras"])
-        if "workspace" in kw:
-            kw["workspace"] = tuple(tuple(float(v) for v in b) for b in kw["workspace"])
-        if "segmentation" in kw:
-            kw["segmentation"] = dict(kw["segmentation"] or {})
-        return cls(**kw)
+        return cls(**config_kwargs(cls, cfg, "perception"))
 
 
 @dataclass

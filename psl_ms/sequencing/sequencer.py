@@ -29,6 +29,8 @@ from mani_skill.utils.structs.pose import Pose
 from psl_ms.sequencing.motion.config import MotionConfig
 from psl_ms.sequencing.motion.movers import MoveOutcome, PlannedMover, TeleportMover
 from psl_ms.sequencing.motion.poses import top_down_quaternion
+from psl_ms.sequencing.perception import Perceiver, PerceptionConfig
+from psl_ms.settings import shipped
 from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
 
 
@@ -115,6 +117,20 @@ class VisionEstimator:
                         torch.tensor([r.confidence for r in rows], device=device), grasp)
 
 
+def _estimates(cfg: Mapping[str, Any]) -> str:
+    estimates = cfg.get("estimates", shipped("sequencer/default.yaml")["estimates"])
+    if estimates not in ("sim", "vision"):
+        raise ValueError(f"sequencer.estimates must be sim or vision, got {estimates!r}")
+    return estimates
+
+
+def looks(cfg: Mapping[str, Any] | None) -> bool:
+    """Whether a Sequencer with this config looks through the global cameras: for vision
+    estimates, or to plan against the cameras' cloud."""
+    cfg = dict(cfg or {})
+    return _estimates(cfg) == "vision" or MotionConfig.from_cfg(cfg.get("motion")).mode == "plan"
+
+
 class Sequencer:
     """Moves the arm of a (batched) PSL task to the start of each plan stage."""
 
@@ -123,15 +139,12 @@ class Sequencer:
         self.task = task
         self.motion = MotionConfig.from_cfg(cfg.get("motion"))
         self.mode = self.motion.mode
-        estimates = cfg.get("estimates", "sim")
-        if estimates not in ("sim", "vision"):
-            raise ValueError(f"sequencer.estimates must be sim or vision, got {estimates!r}")
+        estimates = _estimates(cfg)
+        perception = PerceptionConfig.from_cfg(cfg.get("perception"))
         self.perceiver = None
-        if estimates == "vision" or self.mode == "plan":
-            from psl_ms.sequencing.perception import Perceiver
-
-            self.perceiver = Perceiver(cfg.get("perception"), task.device)
-        noise = float((cfg.get("perception") or {}).get("pose_noise_sigma", 0.0))
+        if looks(cfg):
+            self.perceiver = Perceiver(perception, task.device)
+        noise = perception.pose_noise_sigma
         self.estimator = (VisionEstimator(task, self.perceiver) if estimates == "vision"
                           else SimEstimator(task, noise))
         self.mover: TeleportMover | PlannedMover = (

@@ -32,8 +32,16 @@ motion:
   grasp_offset: null           # m TCP above the point where a grasp closes
   place_offset: null           # m TCP above a place target
   grasp_part: null             # centre (over the estimate) | handle (the narrow end of its points)
+  grasp_approach: 0.06         # m, a planned grasp stops this far above, target an obstacle, then descends
+  level_carry: true            # a held object goes up, across, down with the hand upright; AIT*
+                               # for what that cannot reach (joint paths tilt the hand: a box swings)
+  level_heights: [0.0, 0.05, 0.10]  # m above the higher end, tried in turn
+  level_step: 0.01             # m of TCP travel between IK waypoints
+  level_max_joint_step: 0.3    # rad; more: IK jumped branch, give up on the level carry
   handle_slab: 0.025           # m, depth of each end's slab compared for a handle
   handle_inset: 0.018          # m in from the handle's tip: fingers clear of the nut's ring
+  place_turn: 1.5707963267948966  # rad steps a held object may turn for a place (π/2); 0: never
+  place_turn_min_lever: 0.02   # m, objects held closer than this to their centre are not turned
   device: cpu
 
 perception:
@@ -56,14 +64,18 @@ perception:
     # backend=model keys: detector_path (OWL-ViT/OWLv2 dir), sam_path (SAM dir or null),
     # box_threshold, robot_prompt, prompts {label: text}, clean_masks
 
-conditions:                    # defaults; the top-level `conditions=` says sim or vision
+conditions:                    # defaults; the top-level `conditions=` says sim or vision. A task's
+                               # own (`condition_params()`, from its geometry) override them
   grasp: {min_rise: 0.01, cage_margin: 0.005, cage_lateral: 0.03, cage_palm_depth: 0.04,
           min_caged_points: 3, tight_tol: 0.015}
   place: {xy_tol: 0.03, xy_box: null, dz_min: -0.10, dz_max: 0.05, require_release: true}
-  push: {distance: 0.05}
-  open: {threshold: 0.3}
-  close: {threshold: 0.1}
-  turn: {threshold: 0.5}
+  push: {distance: 0.05, direction: null}
+  open: {threshold: 0.3, joint: revolute, hinge_point: null, hinge_axis: [0.0, 0.0, 1.0],
+         closed_reference: null, closed_qpos: null, joint_label: null}
+  close: {threshold: 0.1, joint: revolute, hinge_point: null, hinge_axis: [0.0, 0.0, 1.0],
+          closed_reference: null, closed_qpos: null, joint_label: null}
+  turn: {threshold: 0.5, axis: [0.0, 0.0, 1.0], zero_angle: null, zero_qpos: null,
+         joint_label: null}
 
 # This run's stage-condition thresholds over the task's own (`condition_params()`, derived from
 # its geometry) and the defaults above: {condition: {param: value}}.

@@ -13,30 +13,31 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import dataclass
+
+from psl_ms.settings import defaults_from
 
 from ..base import BackendUnavailable, PlanRequest
 
 log = logging.getLogger(__name__)
 
 
-@dataclass
+@defaults_from("planner/default.yaml", "openai")
 class OpenAIConfig:
-    base_url: str | None = None
+    base_url: str | None
     """None: the client's default (OPENAI_BASE_URL, else api.openai.com)."""
-    model: str = "gpt-4"
-    api_key_env: str = "OPENAI_API_KEY"
-    timeout_s: float = 55.0
+    model: str
+    api_key_env: str
+    timeout_s: float
     """One try's limit on connecting and on each read (the httpx timeout), cut to the time
     left of `deadline_s`. As long as the deadline: a slow server (a CPU-bound Ollama) may use
     it all for one reply; a hung one is not tried again."""
-    max_retries: int = 3
-    backoff_s: float = 1.0
-    deadline_s: float = 55.0
+    max_retries: int
+    backoff_s: float
+    deadline_s: float
     """All tries and the waits between them end within this many seconds: a hung endpoint
     fails after one 55 s try; refusals and 5xx are retried (1 + 2 + 4 s backoff) inside it."""
-    temperature: float = 0.0
-    max_tokens: int = 256
+    temperature: float
+    max_tokens: int
 
 
 def is_configured(cfg: OpenAIConfig) -> bool:

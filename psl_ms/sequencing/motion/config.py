@@ -1,84 +1,92 @@
-"""Motion settings, read from the `motion:` node of `conf/sequencer/default.yaml`."""
+"""Motion settings: the `motion:` node of `conf/sequencer/default.yaml` holds the defaults."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
-from psl_ms.sequencing.configs import config_kwargs
+from psl_ms.settings import config_kwargs, defaults_from
 from psl_ms.tasks.base import PSLTaskEnv
 
 
-@dataclass
+@defaults_from("sequencer/default.yaml", "motion")
 class MotionConfig:
-    mode: str = "teleport"
+    mode: str
     """`teleport` (IK → set joints; the official code's training default) or `plan` (IK → OMPL
     AIT* on the camera cloud → joint-position controller; the paper's full Seq module)."""
-    planning_time: float = 2.0
+    planning_time: float
     """Upper bound (s) on one AIT* search; the official code allows 20 s."""
-    simplify_time: float = 0.02
-    stop_on_first_solution: bool = True
+    simplify_time: float
+    stop_on_first_solution: bool
     """AIT* is anytime; stopping at its first solution and simplifying keeps queries fast."""
-    batch_size: int = 100
+    batch_size: int
     """AIT* samples per batch."""
-    restart_time: float = 0.25
+    restart_time: float
     """First AIT* attempt's time limit (s); unsolved, it restarts with new samples and twice the
     limit, until `planning_time` is spent (first-solution times are heavy-tailed). 0: one try."""
-    lazy_samples: bool = True
+    lazy_samples: bool
     """Leave AIT*'s samples unchecked: the edge checks that reach them include them."""
-    resolution: float = 0.005
+    resolution: float
     """OMPL state-validity resolution (fraction of the space's extent), as in the official code."""
-    max_step: float = 0.02
+    max_step: float
     """Largest distance (m) any point of the robot moves between two checked states of a motion."""
-    margin: float = 0.01
+    margin: float
     """Clearance (m) the sphere model keeps from every cloud point; ≥ max_step / 2 makes a motion
     valid between its checked states too."""
-    exact_margin: float = 0.0
+    exact_margin: float
     """Clearance (m) the exact mesh check (FCL on the simulator's convex hulls) asks for."""
-    voxel_size: float = 0.02
+    voxel_size: float
     """Cell (m) of the distance field; spheres near its error band are settled exactly."""
-    sphere_size: float = 0.05
+    sphere_size: float
     """About how long (m) a stretch of link one fitted sphere covers."""
-    velocity_scale: float = 0.5
-    acceleration_scale: float = 0.5
+    velocity_scale: float
+    acceleration_scale: float
     """Fractions of the Panda's joint velocity/acceleration limits the trajectory may use."""
-    exact_goal: bool = True
+    exact_goal: bool
     """A goal the spheres reject but the exact meshes accept is reached by a final straight
     approach checked with FCL (grasps close to the table need this)."""
-    ik_seeds: int = 12
-    ik_iterations: int = 100
-    yaw_symmetric: bool = True
+    ik_seeds: int
+    ik_iterations: int
+    yaw_symmetric: bool
     """A parallel gripper grasps the same at yaw and yaw + π; try both."""
-    backoff_step: float = 0.01
-    backoff_max: float = 0.10
+    backoff_step: float
+    backoff_max: float
     """A goal in collision moves back along the approach (then up) in these steps, this far."""
-    start_lift_max: float = 0.10
+    start_lift_max: float
     """A start in collision (e.g. right after a grasp) is first lifted up to this far."""
-    settle_steps: int = 30
-    joint_tolerance: float = 0.02
+    settle_steps: int
+    joint_tolerance: float
     """Execution ends when every arm joint is this close (rad) to the goal, or after settling."""
-    grasp_offset: float | None = None
+    grasp_offset: float | None
     """Height (m) of the TCP above a grasp estimate; None: the task's
     (`PSLTaskEnv.grasp_offset`)."""
-    place_offset: float | None = None
+    place_offset: float | None
     """Height (m) of the TCP above a place target; None: the task's."""
-    grasp_part: str | None = None
+    grasp_part: str | None
     """Where a grasp closes: `centre` (over the estimate) or `handle` (a narrow part at one end
     of the object's principal axis, e.g. a nut's handle); None: the task's."""
-    grasp_approach: float = 0.06
+    grasp_approach: float
     """m: a planned grasp first goes this far above its target with the target an obstacle,
     then down to it (the target allowed), so the path does not sweep the fingers through the
     object (a tall box is knocked over); 0: plan straight to the target."""
-    handle_slab: float = 0.025
+    level_carry: bool
+    """A held object is first carried level (up, across, down, the hand upright; see
+    `Mover.level_path`); AIT* plans the carries that way cannot make."""
+    level_heights: list[float]
+    """Heights (m) above the higher of start and goal tried in turn for the level stretch."""
+    level_step: float
+    """Largest TCP move (m) between two IK waypoints of a level carry."""
+    level_max_joint_step: float
+    """A joint moving more than this (rad) between waypoints has left its IK branch."""
+    handle_slab: float
     """Depth (m) of each end's slab compared when looking for a handle."""
-    handle_inset: float = 0.018
+    handle_inset: float
     """Distance (m) in from the handle's tip where the fingers close."""
-    place_turn: float = 1.5707963267948966
+    place_turn: float
     """Steps (rad) in which a held object may turn about the vertical on its way to a place so
     the TCP sits on the robot's side of the region (π/2 keeps square objects square); 0: never."""
-    place_turn_min_lever: float = 0.02
+    place_turn_min_lever: float
     """Objects held closer than this (m) to their centre are not turned."""
-    device: str = "cpu"
+    device: str
 
     @classmethod
     def from_cfg(cls, cfg: Any = None) -> MotionConfig:
@@ -86,7 +94,7 @@ class MotionConfig:
         if isinstance(cfg, cls):
             return cfg
         kw = config_kwargs(cls, cfg, "motion")
-        if kw.get("mode", "teleport") not in ("plan", "teleport"):
+        if kw.get("mode", cls.mode) not in ("plan", "teleport"):
             raise ValueError(f"motion.mode must be plan or teleport, not {kw['mode']!r}")
         if kw.get("grasp_part") not in (None, "centre", "handle"):
             raise ValueError(f"motion.grasp_part must be centre or handle, not "

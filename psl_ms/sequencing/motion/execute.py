@@ -44,12 +44,16 @@ def base_pose(env) -> np.ndarray:
 
 
 class ContactMonitor:
-    """Counts physics sub-steps in which a robot link presses on some other actor (CPU sim)."""
+    """Counts physics sub-steps in which a robot link presses on some other actor (CPU sim);
+    `carried` actors (an object in the hand) count as the robot's."""
 
-    def __init__(self, env, allowed=()):
+    def __init__(self, env, allowed=(), carried=()):
         base = env.unwrapped
         self.scene = base.scene
         self.robot_ids = {int(link._objs[0].entity.per_scene_id) for link in base.agent.robot.links}
+        for a in carried:
+            for obj in getattr(a, "_objs", [a]):
+                self.robot_ids.add(int(getattr(obj, "entity", obj).per_scene_id))
         self.allowed = set()
         for a in allowed:
             for obj in getattr(a, "_objs", [a]):
@@ -106,9 +110,10 @@ def _control_step(base, action: torch.Tensor, monitor: ContactMonitor | None) ->
 
 def execute_path(env, positions: np.ndarray, settle_steps: int = 30,
                  tolerance: float = 0.02, allowed=(), count_contacts: bool = True,
-                 open_hand: bool = False) -> ExecResult:
+                 open_hand: bool = False, carried=()) -> ExecResult:
     """Track (T, 7) joint waypoints, one per control step, then settle on the last one; the
-    gripper keeps its drive target, or opens (`open_hand`)."""
+    gripper keeps its drive target, or opens (`open_hand`). `carried`: actors in the hand whose
+    contacts count as the arm's."""
     base = env.unwrapped
     start = time.perf_counter()
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 7)
@@ -117,7 +122,7 @@ def execute_path(env, positions: np.ndarray, settle_steps: int = 30,
     if base.num_envs != 1:
         return ExecResult(False, failure="batched_env")
     previous = base.agent.control_mode
-    monitor = ContactMonitor(env, allowed) if count_contacts else None
+    monitor = ContactMonitor(env, allowed, carried) if count_contacts else None
     steps = 0
     try:
         if previous != JOINT_MODE:

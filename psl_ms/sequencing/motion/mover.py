@@ -19,6 +19,7 @@ Fallbacks, in the order tried:
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -126,9 +127,14 @@ class Mover:
         self.checker.set_scene(scene, q)
         return time.perf_counter() - start
 
-    def hold(self, points_world, q: np.ndarray) -> None:
-        """The object these points belong to is now in the hand at configuration `q`."""
+    def hold(self, points_world, q: np.ndarray) -> bool:
+        """The object these points belong to is now in the hand at configuration `q`. An object
+        the cameras do not see at all (a bread slice hidden between the fingers) is within the
+        hand's own outline: nothing is attached, and False says so."""
+        if len(points_world) == 0:
+            return False
         self.checker.attach(self.to_base(points_world), q)
+        return True
 
     def release(self) -> None:
         self.checker.detach()
@@ -220,6 +226,51 @@ class Mover:
         return Goal(failure="goal_in_collision")
 
     # ------------------------------------------------------------------ plans
+    def level_path(self, q_start: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+        """A carry that keeps the hand upright: straight up, across at the higher of the two
+        heights (turning only about the vertical), straight down to `target` (base frame),
+        followed by IK from each waypoint to the next and checked like any motion; None when a
+        stretch is blocked at every height tried or IK leaves its branch. A joint-space path
+        tilts the hand, and a tall held box swings in the fingers with it."""
+        start = self.tcp_pose(q_start)
+        turn = target[:3, :3] @ start[:3, :3].T
+        if turn[2, 2] < math.cos(math.radians(5.0)):  # not a turn about the vertical
+            return None
+        yaw = math.atan2(turn[1, 0], turn[0, 0])
+        step = self.cfg.level_step
+        for extra in self.cfg.level_heights:
+            high = max(start[2, 3], target[2, 3]) + extra
+            corners = [start[:3, 3], np.r_[start[:2, 3], high], np.r_[target[:2, 3], high],
+                       target[:3, 3]]
+            poses = []
+            for leg, (a, b) in enumerate(zip(corners[:-1], corners[1:], strict=True)):
+                n = max(1, math.ceil(np.linalg.norm(b - a) / step),
+                        math.ceil(abs(yaw) / 0.05) if leg == 1 else 1)
+                for k in range(1, n + 1):
+                    t = k / n
+                    turned = {0: 0.0, 1: t, 2: 1.0}[leg] * yaw
+                    c, s_ = math.cos(turned), math.sin(turned)
+                    pose = np.eye(4)
+                    pose[:3, :3] = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]]) @ start[:3, :3]
+                    pose[:3, 3] = a + t * (b - a)
+                    poses.append(pose)
+            poses[-1] = target
+            path = self._follow(q_start, poses)
+            if path is not None:
+                return path
+        return None
+
+    def _follow(self, q_start: np.ndarray, poses: list[np.ndarray]) -> np.ndarray | None:
+        path, q = [q_start], q_start
+        for pose in poses:
+            nxt = self.ik.solve_one(pose, q, self.checker.finger)
+            if nxt is None or np.abs(nxt - q).max() > self.cfg.level_max_joint_step \
+                    or not self.checker.motion_valid(q, nxt):
+                return None
+            path.append(nxt)
+            q = nxt
+        return np.array(path)
+
     def plan_joints(self, q_start: np.ndarray, q_goal: np.ndarray) -> PlanResult:
         """Plan (no execution) between two configurations."""
         q_goal = np.asarray(q_goal, dtype=np.float64).reshape(-1)
@@ -263,6 +314,13 @@ class Mover:
                 return result(False, "start_in_collision", fallback, goal)
             prefix.append(start)
             fallback = ",".join(f for f in (fallback, how) if f)
+        if self.checker.attached is not None and self.cfg.level_carry:
+            # To the search's goal; an exact approach's last stretch follows as it would.
+            level = self.level_path(start, self.tcp_pose(goal.q))
+            if level is not None and self.checker.motion_valid(level[-1], goal.q):
+                tail = [goal.q] if goal.approach is None else [goal.q, goal.approach]
+                path = np.concatenate([np.array(prefix[:-1]).reshape(-1, 7), level, tail])
+                return result(True, None, fallback, goal, path, "level")
         planned = self.planner.plan(start, goal.q)
         if not planned.success:
             failure = {"timeout": "timeout", "start_invalid": "start_in_collision",
@@ -275,7 +333,7 @@ class Mover:
         return result(True, None, fallback, goal, path, planned.status, planned.plan_time)
 
     def move_to_pose(self, env, target_world, cloud=None, allowed=(),
-                     execute: bool = True, open_hand: bool = False) -> PlanResult:
+                     execute: bool = True, open_hand: bool = False, carried=()) -> PlanResult:
         """Plan env 0's TCP to a world-frame pose (4×4 or 7-vector) avoiding `cloud` (or the
         scene last set), and run the path through `pd_joint_pos`."""
         t0 = time.perf_counter()
@@ -304,7 +362,7 @@ class Mover:
         out.mp_time = time.perf_counter() - t0
         run = execute_path(env, traj.positions[1:] if len(traj.positions) > 1 else traj.positions,
                            self.cfg.settle_steps, self.cfg.joint_tolerance, allowed,
-                           open_hand=open_hand)
+                           open_hand=open_hand, carried=carried)
         out.exec_time, out.steps, out.joint_error = run.exec_time, run.steps, run.joint_error
         out.contacts = run.contacts
         if not run.success:

@@ -231,10 +231,12 @@ class PlannedMover:
         self.planner.release()
         cloud = scene.cloud_without(*free, *([carried] if carried else []))
         self.planner.set_scene(cloud, base=task.agent.robot.pose.raw_pose[i].cpu().numpy(), q=q)
+        held = list(task.vocabulary[carried]) if carried else []
         if carried:
             self.planner.hold(scene.points(carried), q)
-            allowed = [*allowed, *task.vocabulary[carried]]
-        return self.planner.move_to_pose(task, target, allowed=allowed, open_hand=not carried)
+        # The held object's own contacts with the scene count as the arm's.
+        return self.planner.move_to_pose(task, target, allowed=allowed, open_hand=not carried,
+                                         carried=held)
 
 
 def _relative(base: Pose, target: Pose, i: int) -> Pose:

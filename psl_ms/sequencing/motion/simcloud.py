@@ -9,9 +9,41 @@ from __future__ import annotations
 import numpy as np
 import sapien.physx as physx
 import trimesh
-from mani_skill.utils.geometry.trimesh_utils import get_component_mesh
+from mani_skill.utils.geometry.trimesh_utils import merge_meshes
 
 WORKSPACE = ((-0.8, 0.8), (-0.8, 0.8), (-0.02, 1.2))
+_Z_TO_X = trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0])
+"""trimesh builds cylinders and capsules along z, PhysX along x."""
+
+
+def get_component_mesh(component, to_world_frame: bool = True) -> trimesh.Trimesh | None:
+    """The component's collision shapes as one mesh (world frame): ManiSkill's
+    `trimesh_utils.get_component_mesh`, with PhysX's cylinders and capsules along their own
+    axis, x (ManiSkill's leaves trimesh's z: a standing cylinder would lie on its side)."""
+    meshes = []
+    for geom in component.get_collision_shapes():
+        if isinstance(geom, physx.PhysxCollisionShapeBox):
+            mesh = trimesh.creation.box(extents=2 * geom.half_size)
+        elif isinstance(geom, physx.PhysxCollisionShapeCapsule):
+            mesh = trimesh.creation.capsule(height=2 * geom.half_length, radius=geom.radius)
+            mesh.apply_transform(_Z_TO_X)
+        elif isinstance(geom, physx.PhysxCollisionShapeCylinder):
+            mesh = trimesh.creation.cylinder(radius=geom.radius, height=2 * geom.half_length)
+            mesh.apply_transform(_Z_TO_X)
+        elif isinstance(geom, physx.PhysxCollisionShapeSphere):
+            mesh = trimesh.creation.icosphere(radius=geom.radius)
+        elif isinstance(geom, (physx.PhysxCollisionShapeConvexMesh,
+                               physx.PhysxCollisionShapeTriangleMesh)):
+            mesh = trimesh.Trimesh(vertices=geom.vertices * geom.scale,
+                                   faces=geom.get_triangles())
+        else:  # planes: the ground, never an obstacle the arm reaches
+            continue
+        mesh.apply_transform(geom.get_local_pose().to_transformation_matrix())
+        meshes.append(mesh)
+    mesh = merge_meshes(meshes)
+    if mesh is not None and to_world_frame:
+        mesh.apply_transform(component.pose.to_transformation_matrix())
+    return mesh
 
 
 def _entities(obj):

@@ -1,0 +1,214 @@
+"""The Kitchen suite (tasks/kitchen): ManiSkill's conventions for every id, each element's
+done test on set joint states and poses, the sim stage conditions with the tasks' own
+thresholds agreeing with it, the to-do bookkeeping, and PSLEnv run through K-MS-10's ten
+stages."""
+
+import pytest
+import torch
+from mani_skill.utils.structs.pose import Pose
+
+from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
+from psl_ms.tasks.kitchen.scene import ELEMENTS
+from psl_ms.tasks.names import NOT_BUILT, TASKS, registered, spec
+from psl_ms.tasks.oracle import Oracle
+
+SINGLES = ["KitchenMicrowave-v1", "KitchenSlide-v1", "KitchenLight-v1", "KitchenBurner-v1",
+           "KitchenKettle-v1"]
+CHAINS = ["KitchenMS3-v1", "KitchenMS4-v1", "KitchenMS5-v1", "KitchenMS7-v1",
+          "KitchenMS10-v1"]
+
+
+def joint_of(task, name: str):
+    if name in ("microwave", "close microwave"):
+        return task.microwave_joint
+    if name == "slide cabinet":
+        return task.slide_joint
+    if name == "hinge cabinet":
+        return task.hinge_joints["right"]
+    if name == "light switch":
+        return task.light_joint
+    return task.knob_joints[name.removesuffix(" burner")]
+
+
+def set_joint(joint, value: float) -> None:
+    art = joint.articulation
+    q = art.get_qpos().clone()
+    q[:, joint.active_index] = value
+    art.set_qpos(q)
+    art.set_qvel(torch.zeros_like(q))
+
+
+def place_kettle(task, x: float, y: float, dz: float = 0.0) -> None:
+    p = torch.tensor([[x, y, task.kettle_rest_z + dz]])
+    task.kettle.set_pose(Pose.create_from_pq(p, torch.tensor([[1.0, 0, 0, 0]])))
+
+
+# ------------------------------------------------------------------------- registry
+@pytest.mark.parametrize("env_id", SINGLES)
+def test_singles_carry_the_papers_entry(env_id):
+    cls = registered()[env_id]
+    assert cls.suite == "kitchen" and env_id not in {s.env_id for s in NOT_BUILT}
+    entry = spec(cls.paper_name)
+    assert entry.env_id == env_id and entry.reply == cls.paper_reply
+    assert entry.plan == cls.reference_plan
+    assert {region for region, _ in cls.reference_plan} <= set(cls.labels)
+
+
+def test_chains_stay_out_of_the_planner_benchmark():
+    names = {t.paper_name for t in TASKS}
+    assert {"K-Microwave", "K-Slide", "K-Light", "K-Burner", "K-Kettle"} <= names
+    assert len(TASKS) == 23 and not names & {"K-MS-3", "K-MS-5", "K-MS-10"}
+    for env_id in CHAINS:
+        cls = registered()[env_id]
+        plan = [ELEMENTS[e] for e in cls.elements]
+        assert cls.reference_plan == tuple((e.label, e.condition) for e in plan)
+
+
+def test_names_resolve():
+    from psl_ms.tasks import resolve
+
+    assert resolve("K-Microwave") == resolve("Kitchen-Microwave") == "KitchenMicrowave-v1"
+    assert resolve("K-MS-10") == resolve("KitchenMS10") == "KitchenMS10-v1"
+
+
+# ---------------------------------------------------------------------- conventions
+@pytest.mark.render
+def test_cameras_step_and_the_global_views_see_every_plan_label(make_env):
+    env = make_env("KitchenMS10-v1", obs_mode="rgb+depth+segmentation", render_backend="cpu",
+                   sensor_configs=dict(width=96, height=96))
+    task = env.unwrapped
+    env.reset(seed=1)
+    obs, reward, *_ = env.step(env.action_space.sample())
+    assert torch.isfinite(reward).all()
+    cams = obs["sensor_data"]
+    assert {"global_left", "global_right", "hand_camera"} <= set(cams)
+    for cam in cams.values():
+        assert cam["rgb"].shape[1:] == (96, 96, 3)
+        assert cam["depth"].shape[1:] == (96, 96, 1)
+        assert cam["segmentation"].shape[1:] == (96, 96, 1)
+    seen = {}
+    for cam in ("global_left", "global_right"):
+        seg = cams[cam]["segmentation"][0, ..., 0].long()
+        for label in {region for region, _ in task.reference_plan}:
+            ids = torch.tensor(task.segmentation_ids(label))
+            seen[label] = seen.get(label, 0) + int(torch.isin(seg, ids).sum())
+    assert all(n >= 5 for n in seen.values()), seen
+
+
+# ------------------------------------------------------------------ success checks
+def test_each_element_done_within_its_tolerance(make_env):
+    env = make_env("KitchenMS10-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    for name in task.elements:
+        if name in ("kettle", "close microwave"):
+            continue
+        e, joint = ELEMENTS[name], joint_of(task, name)
+        for value, done in ((0.0, False), (e.goal, True),
+                            (e.goal + 0.9 * e.tolerance * (-1 if e.goal > 0 else 1), True),
+                            (e.goal - 1.1 * e.tolerance * (-1 if e.goal > 0 else 1), False)):
+            set_joint(joint, value)
+            assert bool(task.element_done_now(name)[0]) == done, (name, value)
+        set_joint(joint, 0.0)
+    set_joint(task.hinge_joints["right"], 1.45)
+    set_joint(task.hinge_joints["left"], -0.35)  # the left door open too: not D4RL's goal
+    assert not task.element_done_now("hinge cabinet").any()
+    set_joint(task.hinge_joints["left"], 0.0)
+    gx, gy = task.kettle_goal
+    for dx, dz, done in ((0.0, 0.0, True), (0.04, 0.0, True), (-0.06, 0.0, False),
+                         (0.0, 0.05, False)):
+        place_kettle(task, gx + dx, gy, dz)
+        assert bool(task.element_done_now("kettle")[0]) == done, (dx, dz)
+
+
+def test_elements_count_once_done_and_close_needs_open(make_env):
+    env = make_env("KitchenMS10-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    info = task.evaluate()
+    assert not info["close_microwave_done"].any() and int(info["elements_done"][0]) == 0
+    set_joint(task.microwave_joint, -0.75)
+    info = task.evaluate()
+    assert info["microwave_done"].all() and not info["close_microwave_done"].any()
+    set_joint(task.microwave_joint, 0.0)
+    info = task.evaluate()
+    assert info["microwave_done"].all() and info["close_microwave_done"].all()
+    assert float(task.compute_sparse_reward(None, None, info)[0]) == 2.0
+    env.reset(seed=0)
+    assert not task.completed.any()
+    ms3 = make_env("KitchenMS3-v1").unwrapped
+    ms3.reset(seed=0)
+    set_joint(ms3.light_joint, -0.69)
+    set_joint(ms3.knob_joints["top left"], -0.92)
+    place_kettle(ms3, *ms3.kettle_goal)
+    info = ms3.evaluate()
+    assert info["success"].all()
+    r = ms3.compute_normalized_dense_reward(None, None, info)
+    assert torch.allclose(r, torch.ones(1))
+
+
+def test_sim_conditions_say_what_the_done_tests_say(make_env):
+    """Each element's stage condition, with its task's `stage_params`, from the closed start."""
+    env = make_env("KitchenMS10-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    checker = StageConditions({"source": "sim"})
+    start = TruthSnapshot.capture(env)
+    for name in task.elements:
+        e = ELEMENTS[name]
+        stage = Stage(e.label, params=task.stage_params(e.label, e.condition))
+        if name == "kettle":
+            x0, y0 = task.kettle_start
+            for dx in (0.05, 0.10, 0.12, 0.16, 0.19):
+                place_kettle(task, x0 + dx, y0)
+                met = checker.met("push", TruthSnapshot.capture(env), start, stage)
+                assert met == bool(task.element_done_now(name)[0]), dx
+            place_kettle(task, x0, y0)
+            continue
+        joint = joint_of(task, name)
+        # up to the goal (an open condition has no upper bound), off the boundaries
+        values = [f * e.goal for f in (0.0, 0.3, 0.55, 0.7, 0.9, 1.0)] \
+            if name != "close microwave" else [-0.75 + 0.14 * k for k in range(6)]
+        for value in values:
+            set_joint(joint, value)
+            met = checker.met(e.condition, TruthSnapshot.capture(env), start, stage)
+            assert met == bool(task.element_done_now(name)[0]), (name, value)
+        set_joint(joint, 0.0)
+
+
+def test_an_oracle_solves_its_task(make_env):
+    env = make_env("KitchenLight-v1", control_mode="pd_ee_pose", max_episode_steps=2000)
+    assert Oracle.for_env(env).run(seed=0)["success"]
+
+
+# ------------------------------------------------------------------------ PSL episode
+def test_psl_env_runs_ms10s_ten_stages_in_order():
+    """PSLEnv (teleport sequencing, sim conditions) with scripted actions: the robot holds
+    still while each stage's element is driven to its goal; each condition fires in its
+    stage, in the plan's order, and the last stage ends in success."""
+    from psl_ms.env import PSLEnv
+
+    psl = PSLEnv("KitchenMS10", obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    psl.reset(seed=0)
+    hold = torch.zeros(psl.action_space.shape)
+    fired = []
+    for k, name in enumerate(task.elements):
+        assert int(psl.stage[0]) == k
+        for i in range(1, 7):
+            if name == "kettle":
+                (x0, y0), (x1, _) = task.kettle_start, task.kettle_goal
+                place_kettle(task, x0 + (x1 - x0) * i / 6, y0)
+            elif name == "close microwave":
+                set_joint(task.microwave_joint, ELEMENTS["microwave"].goal * (1 - i / 6))
+            else:
+                set_joint(joint_of(task, name), ELEMENTS[name].goal * i / 6)
+            _, _, success, _, info = psl.step(hold)
+            if bool(info["condition_met"][0]) and (not fired or fired[-1] != k):
+                fired.append(int(info["stage"][0]))
+            if bool(success[0]) or (fired and fired[-1] == k and k < 9):
+                break
+        assert fired and fired[-1] == k, (name, fired)
+    assert fired == list(range(10))
+    assert bool(success[0]) and bool(task.evaluate()["success"][0])
+    psl.close()

@@ -1,0 +1,127 @@
+"""MW-Hammer (MWHammer-v1): ManiSkill's conventions (every obs mode and Panda control mode
+steps, seeded resets repeat, state round-trips, rewards in [0, 1]), the nail joint's success
+and push condition on set joint positions, the nail staying where it is pushed, the oracle, and
+the cameras' view of the labels."""
+
+import numpy as np
+import pytest
+import torch
+
+from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
+from psl_ms.tasks.names import NOT_BUILT, registered, spec
+from psl_ms.tasks.oracle import Oracle
+
+ENV = "MWHammer-v1"
+SMALL_CAMERAS = dict(width=64, height=64)
+
+
+def set_nail(task, q: float) -> None:
+    task.box.set_qpos(torch.tensor([[q]]))
+    task.box.set_qvel(torch.zeros((1, 1)))
+
+
+def test_registered_with_the_papers_entry():
+    from psl_ms.tasks import resolve
+
+    cls = registered()[ENV]
+    assert cls.suite == "metaworld"
+    assert ENV not in {s.env_id for s in NOT_BUILT}
+    entry = spec("MW-Hammer")
+    assert entry.env_id == ENV and entry.reply == cls.paper_reply
+    assert entry.plan == (("red hammer", "grasp"), ("nail", "push"))
+    assert entry.description == "use the red hammer to push in the nail."
+    for name in ("MW-Hammer", "MWHammer", "Hammer", ENV):
+        assert resolve(name) == ENV
+
+def test_seeded_resets_repeat_and_stay_in_metaworlds_range(make_env):
+    task = make_env(ENV).unwrapped
+    poses = []
+    for seed in (4, 5, 4):
+        task.reset(seed=seed)
+        poses.append(task.hammer.pose.raw_pose.clone())
+        assert float(task.nail_qpos[0]) == 0.0
+        # Meta-World's x in [-0.1, 0.1], y in [0.4, 0.5] (its frame) is ours -y, x - 0.615
+        x, y = (float(v) for v in task.hammer.pose.p[0, :2])
+        assert -0.215 - 1e-4 <= x <= -0.115 + 1e-4 and -0.1 - 1e-4 <= y <= 0.1 + 1e-4
+    assert torch.equal(poses[0], poses[2]) and not torch.equal(poses[0], poses[1])
+
+def test_resting_hammer_and_pushed_nail_stay_put(make_env):
+    """The hammer spawns at rest on the table; the nail's damping and friction hold it where it
+    was pushed (nothing springs it back)."""
+    env = make_env(ENV, control_mode="pd_joint_delta_pos")
+    task = env.unwrapped
+    env.reset(seed=1)
+    hammer = task.hammer.pose.raw_pose.clone()
+    set_nail(task, 0.05)
+    for _ in range(15):
+        env.step(torch.zeros(8))
+    assert (task.hammer.pose.raw_pose - hammer).abs().max() < 1e-3
+    assert abs(float(task.nail_qpos[0]) - 0.05) < 1e-4
+    task.box.set_qvel(torch.tensor([[0.5]]))  # a knock: it slides a little, then stops
+    for _ in range(10):
+        env.step(torch.zeros(8))
+    q = float(task.nail_qpos[0])
+    for _ in range(10):
+        env.step(torch.zeros(8))
+    assert 0.05 < q <= task.nail_travel + 1e-4 and abs(float(task.nail_qpos[0]) - q) < 1e-5
+
+
+def test_success_and_push_condition_follow_the_nails_travel(make_env):
+    """Meta-World's success (qpos > 0.09) and the sim push condition with the task's
+    `condition_params`, from the nail's start, say the same at every depth."""
+    env = make_env(ENV)
+    task = env.unwrapped
+    env.reset(seed=0)
+    checker = StageConditions({"source": "sim"})
+    stage = Stage("nail", params=task.condition_params()["push"])
+    start = TruthSnapshot.capture(env)
+    for q in (0.0, 0.03, 0.085, 0.089, 0.0905, 0.095, 0.1):
+        set_nail(task, q)
+        info = task.evaluate()
+        met = checker.met("push", TruthSnapshot.capture(env), start, stage)
+        assert met == bool(info["success"][0]) == (q > task.success_travel), q
+        r = task.compute_normalized_dense_reward(None, None, info)
+        assert ((0 <= r) & (r <= 1)).all()
+    assert torch.allclose(task.compute_normalized_dense_reward(None, None, task.evaluate()),
+                          torch.ones(1))
+    # A hammer merely moved over the nail, or the nail pushed back towards the robot, is not it
+    set_nail(task, 0.0)
+    assert not task.evaluate()["success"].any()
+
+
+def test_oracle_drives_the_nail_and_the_push_condition_fires(make_env):
+    env = make_env(ENV, control_mode="pd_ee_pose", max_episode_steps=2000)
+    task = env.unwrapped
+    env.reset(seed=0)
+    start = TruthSnapshot.capture(env)
+    oracle = Oracle.for_env(env)
+    oracle.solve()
+    info = task.evaluate()
+    assert info["success"].all() and info["red_hammer_grasped"].all()
+    stage = Stage("nail", params=task.condition_params()["push"])
+    assert StageConditions({"source": "sim"}).met("push", TruthSnapshot.capture(env), start,
+                                                  stage)
+    assert oracle.steps <= 200  # inside the registered episode
+
+
+@pytest.mark.render
+def test_cameras_see_the_labels_and_the_nails_estimate_moves_with_it(make_env):
+    """Both global views see the hammer and the nail head; the head's vision estimate moves
+    as far as the joint does (the label is the head alone, the shaft slides out of sight)."""
+    from psl_ms.sequencing.perception import Perceiver
+
+    env = make_env(ENV, obs_mode="rgb+depth+segmentation", render_backend="cpu")
+    task = env.unwrapped
+    obs, _ = env.reset(seed=2)
+    for cam in ("global_left", "global_right"):
+        seg = obs["sensor_data"][cam]["segmentation"][0, ..., 0].long()
+        for label in task.vocabulary:
+            ids = torch.tensor(task.segmentation_ids(label))
+            assert torch.isin(seg, ids).sum() >= 20, f"{label} barely in {cam}"
+    perceiver = Perceiver()
+    before = perceiver.look(task, ["nail"]).estimate("nail", noise=False).position
+    set_nail(task, 0.095)
+    task.scene.update_render()
+    after = perceiver.look(task, ["nail"]).estimate("nail", noise=False).position
+    moved = (after - before).cpu().numpy()
+    assert np.allclose(moved, [0.095, 0.0, 0.0], atol=0.005), moved
