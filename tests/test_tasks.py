@@ -29,13 +29,14 @@ def test_builds_steps_and_seeds(make_env, env_id):
     assert task.description == spec(env_id).description
     obs, info = env.reset(seed=1)
     assert not info["success"].any()
-    first = object_positions(env)
+    first = object_positions(env), task.get_state()
     env.reset(seed=2)
-    other = object_positions(env)
+    other = task.get_state()  # a kitchen randomizes only the robot and its kettle
     env.reset(seed=1)
-    again = object_positions(env)
-    assert torch.allclose(first, again, atol=1e-6)
-    assert not torch.allclose(first, other, atol=1e-4)
+    again = object_positions(env), task.get_state()
+    assert torch.allclose(first[0], again[0], atol=1e-6)
+    assert torch.allclose(first[1], again[1], atol=1e-6)
+    assert not torch.allclose(first[1], other, atol=1e-4)
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     assert torch.isfinite(reward).all() and torch.isfinite(obs).all()

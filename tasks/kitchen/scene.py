@@ -285,7 +285,7 @@ class KitchenEnv(PSLTaskEnv):
         vocab |= self._build_hinge_cabinet()
         vocab |= self._build_slide_cabinet()
         vocab |= self._build_kettle()
-        return vocab
+        return {label: vocab[label] for label in self.labels}  # the rest is unnamed scenery
 
     def _box(self, builder, centre, half, rgba, collision: bool = True):
         pose = sapien.Pose(list(centre))

@@ -1,4 +1,7 @@
-"""The paper's five single-stage Kitchen tasks: one element of the shared kitchen each."""
+"""The paper's five single-stage Kitchen tasks: one element of the shared kitchen each.
+
+A single task's labels are the paper's (Appendix F's objects for it), not the whole kitchen's:
+they are what its planner prompt lists and what a plan may name."""
 
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ class KitchenMicrowaveEnv(KitchenEnv):
     aliases = ("Kitchen-Microwave",)
     description = "pull the microwave door open."
     reference_plan = (("microwave door handle", "open"),)
+    labels = ("microwave door handle", "microwave")
     paper_reply = "[(“microwave door handle”, “open”)]"
     elements = ("microwave",)
 
@@ -49,6 +53,7 @@ class KitchenSlideEnv(KitchenEnv):
     aliases = ("Kitchen-Slide",)
     description = "use the rightmost vertical bar to slide the door."
     reference_plan = (("rightmost vertical bar", "open"),)
+    labels = ("rightmost vertical bar", "slide cabinet")
     paper_reply = "[(“rightmost vertical bar”, “open”)]"
     elements = ("slide cabinet",)
 
@@ -70,6 +75,7 @@ class KitchenLightEnv(KitchenEnv):
     aliases = ("Kitchen-Light",)
     description = "use the round knob to flick the light switch."
     reference_plan = (("knob", "turn"),)
+    labels = ("knob", "light switch")
     paper_reply = "[(“knob”, “turn”)]"
     elements = ("light switch",)
 
@@ -91,6 +97,7 @@ class KitchenBurnerEnv(KitchenEnv):
     aliases = ("Kitchen-Burner",)
     description = "rotate the top left burner with the red tip."
     reference_plan = (("top left burner with the red tip", "turn"),)
+    labels = ("top left burner with the red tip",)
     paper_reply = "[(“top left burner with the red tip”, “turn”)]"
     elements = ("top left burner",)
 
@@ -115,6 +122,7 @@ class KitchenKettleEnv(KitchenEnv):
     aliases = ("Kitchen-Kettle",)
     description = "move the kettle forward."
     reference_plan = (("kettle", "push"),)
+    labels = ("kettle",)
     paper_reply = "[(“kettle”, “push”)]"
     elements = ("kettle",)
 
