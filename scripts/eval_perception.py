@@ -39,6 +39,7 @@ import numpy as np
 import torch
 
 import psl_ms  # noqa: F401  (registers the tasks)
+from psl_ms.env import held_before
 from psl_ms.sequencing.conditions import (
     RobotState,
     Stage,
@@ -201,8 +202,7 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
         if k >= len(plan):
             return
         label, name = plan[k]
-        held = next((lab for lab, c in reversed(plan[:k]) if c == "grasp"),
-                    getattr(task, "held_at_start", None))
+        held = held_before(plan, k, task.held_at_start)
         # The task's own thresholds (`stage_params()`), as PSLEnv uses.
         stage = Stage(label, held=held if name == "place" else None,
                       params=task.stage_params(label, name))

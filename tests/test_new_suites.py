@@ -5,20 +5,13 @@ matter. ManiSkill's conventions for every registered task are in tests/test_task
 import numpy as np
 import pytest
 import torch
-from mani_skill.utils.structs.pose import Pose
+from scene_edit import place
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
 from psl_ms.tasks.names import NOT_BUILT, registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 NEW = ["MWBinPicking-v1", "ObstructedLift-v1"]
-
-
-def place(actor, xyz) -> None:
-    xyz = torch.as_tensor(xyz, dtype=torch.float32).reshape(1, 3)
-    actor.set_pose(Pose.create_from_pq(xyz))
-    actor.set_linear_velocity(torch.zeros((1, 3)))
-    actor.set_angular_velocity(torch.zeros((1, 3)))
 
 
 @pytest.mark.parametrize("env_id", NEW)

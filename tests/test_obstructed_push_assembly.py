@@ -6,21 +6,13 @@ that the obstacles make motion planning matter."""
 import numpy as np
 import pytest
 import torch
-from mani_skill.utils.structs.pose import Pose
+from scene_edit import place
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
 from psl_ms.tasks.names import NOT_BUILT, registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 NEW = ["ObstructedPush-v1", "ObstructedAssembly-v1"]
-SMALL_CAMERAS = dict(width=64, height=64)
-
-
-def place(actor, xyz, q=None) -> None:
-    xyz = torch.as_tensor(xyz, dtype=torch.float32).reshape(1, 3)
-    actor.set_pose(Pose.create_from_pq(xyz, None if q is None else q.reshape(1, 4)))
-    actor.set_linear_velocity(torch.zeros((1, 3)))
-    actor.set_angular_velocity(torch.zeros((1, 3)))
 
 
 @pytest.mark.parametrize("env_id", NEW)
