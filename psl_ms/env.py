@@ -66,7 +66,8 @@ class TaskView:
     def __init__(self, env: str, num_envs: int = 1, obs: str = "wrist", image_size: int = 84,
                  global_size: int | None = None, cameras: bool = False,
                  reward_mode: str = "normalized_dense", sim_backend: str = "auto",
-                 render_backend: str | None = None, record_dir: str | None = None):
+                 render_backend: str | None = None, record_dir: str | None = None,
+                 ignore_terminations: bool = False):
         if obs not in OBS_MODES:
             raise ValueError(f"obs must be one of {OBS_MODES}, got {obs!r}")
         self.env_id = resolve(env)
@@ -92,6 +93,8 @@ class TaskView:
                                           max_steps_per_video=10_000)
         self.task = self.task_env.unwrapped
         self.num_envs, self.device = num_envs, self.task.device
+        self.ignore_terminations = ignore_terminations
+        self.success_once = torch.zeros(num_envs, dtype=torch.bool, device=self.device)
         self.action_space = self.task.single_action_space
         self.frame_shape = self._frame_shape()
 
@@ -102,7 +105,25 @@ class TaskView:
         """One task step: (state observation, reward, success)."""
         action = torch.as_tensor(action, dtype=torch.float32, device=self.device)
         task_obs, reward, _, _, task_info = self.task_env.step(action.view(self.num_envs, -1))
-        return task_obs, reward, task_info["success"].to(self.device).bool()
+        success = task_info["success"].to(self.device).bool()
+        self.success_once |= success
+        return task_obs, reward, success
+
+    def _reset_task(self, seed: int | list[int] | None, env_idx: torch.Tensor | None
+                    ) -> torch.Tensor:
+        """Reset envs `env_idx` (all if None); their indices."""
+        options = {} if env_idx is None else {"env_idx": env_idx}
+        self.task_env.reset(seed=seed, options=options)
+        idx = (torch.arange(self.num_envs, device=self.device) if env_idx is None
+               else torch.as_tensor(env_idx, device=self.device))
+        self.success_once[idx] = False
+        return idx
+
+    def _terminated(self, success: torch.Tensor) -> torch.Tensor:
+        """Success ends an episode, unless `ignore_terminations` (as in ManiSkill's vector env
+        and the official PSL code's `ignore_done`): then it runs to its horizon, and a success
+        held keeps its reward coming."""
+        return torch.zeros_like(success) if self.ignore_terminations else success
 
     def _frame_shape(self) -> tuple[int, ...]:
         if self.obs_mode == "state":
@@ -139,7 +160,9 @@ class PSLEnv(TaskView):
     must be one of the task's labels. `conditions` is where stage conditions come from: `sim`
     (simulator truth) or `vision` (the global cameras); `sequencer` is the Sequencing module's
     config (`conf/sequencer/default.yaml`), whose `stage_params` override the task's own
-    condition thresholds."""
+    condition thresholds. A success ends the episode (`terminated`) unless
+    `ignore_terminations`; then the last stage runs to its timeout, and `info["success_once"]`
+    says whether the task succeeded on the way."""
 
     def __init__(self, env: str, plan: Sequence[tuple[str, str]] | None = None,
                  num_envs: int = 1, obs: str = "wrist", stage_horizon: int = 25,
@@ -148,7 +171,8 @@ class PSLEnv(TaskView):
                  sequencer: Mapping[str, Any] | None = None,
                  condition_cfg: Mapping[str, Any] | None = None,
                  reward_mode: str = "normalized_dense", sim_backend: str = "auto",
-                 render_backend: str | None = None, record_dir: str | None = None):
+                 render_backend: str | None = None, record_dir: str | None = None,
+                 ignore_terminations: bool = False):
         if termination not in ("conditions", "timeout"):
             raise ValueError(f"termination must be conditions or timeout, got {termination!r}")
         if conditions not in ("sim", "vision"):
@@ -156,7 +180,7 @@ class PSLEnv(TaskView):
         sequencer = dict(sequencer or {})
         cameras = conditions == "vision" or looks(sequencer)
         super().__init__(env, num_envs, obs, image_size, global_size, cameras, reward_mode,
-                         sim_backend, render_backend, record_dir)
+                         sim_backend, render_backend, record_dir, ignore_terminations)
         self.termination, self.stage_horizon = termination, stage_horizon
         self._plan: Plan = tuple(tuple(step) for step in (plan or self.task.reference_plan))
         if not self._plan:
@@ -206,36 +230,34 @@ class PSLEnv(TaskView):
     # ------------------------------------------------------------ gym-like API
     def reset(self, seed: int | list[int] | None = None,
               env_idx: torch.Tensor | None = None) -> tuple[torch.Tensor, dict]:
-        options = {} if env_idx is None else {"env_idx": env_idx}
-        self.task_env.reset(seed=seed, options=options)
-        idx = (torch.arange(self.num_envs, device=self.device) if env_idx is None
-               else torch.as_tensor(env_idx, device=self.device))
+        idx = self._reset_task(seed, env_idx)
         self.stage[idx] = 0
         self.stage_steps[idx] = 0
         return self.observe(), self._sequence(idx)
 
     def step(self, action) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         task_obs, reward, success = self._step_task(action)
+        terminated = self._terminated(success)
         self.stage_steps += 1
-        info: dict[str, Any] = {"success": success, "mp_time": 0.0,
-                                "stage": self.stage.clone()}
+        info: dict[str, Any] = {"success": success, "success_once": self.success_once.clone(),
+                                "mp_time": 0.0, "stage": self.stage.clone()}
         met = (self.conditions.met(self.stage, self.stages)
                if self.termination == "conditions" else torch.zeros_like(success))
         timeout = self.stage_steps >= self.stage_horizon
         # After the last stage's condition there is nowhere to sequence to: the policy keeps
-        # acting (e.g. lifting what it grasped) until the task succeeds or the stage times out.
+        # acting (e.g. lifting what it grasped) until the episode ends or the stage times out.
         last = self.stage == len(self._plan) - 1
-        advance = ((met & ~last) | timeout) & ~success
+        advance = ((met & ~last) | timeout) & ~terminated
         self.stage += advance  # arithmetic, not masked writes: a step's bookkeeping stays cheap
         self.stage_steps *= ~advance
         finished = self.stage >= len(self._plan)
-        truncated = finished & ~success
+        truncated = finished & ~terminated
         moving = advance & ~finished
         info |= {"condition_met": met, "stage_timeout": timeout & ~met}
         if moving.any():  # the arm moved: the step's observation is stale
             info |= self._sequence(moving.nonzero().squeeze(1))
             task_obs = None
-        return self.observe(task_obs), reward, success, truncated, info
+        return self.observe(task_obs), reward, terminated, truncated, info
 
     # -------------------------------------------------------------- sequencing
     def _sequence(self, idx: torch.Tensor) -> dict[str, Any]:
@@ -262,22 +284,21 @@ class E2EEnv(TaskView):
                  horizon: int | None = None, image_size: int = 84,
                  global_size: int | None = None, reward_mode: str = "normalized_dense",
                  sim_backend: str = "auto", render_backend: str | None = None,
-                 record_dir: str | None = None):
+                 record_dir: str | None = None, ignore_terminations: bool = False):
         super().__init__(env, num_envs, obs, image_size, global_size, False, reward_mode,
-                         sim_backend, render_backend, record_dir)
+                         sim_backend, render_backend, record_dir, ignore_terminations)
         self.horizon = horizon or gym.spec(self.env_id).max_episode_steps or 200
         self.elapsed = torch.zeros(num_envs, dtype=torch.long, device=self.device)
 
     def reset(self, seed: int | list[int] | None = None,
               env_idx: torch.Tensor | None = None) -> tuple[torch.Tensor, dict]:
-        options = {} if env_idx is None else {"env_idx": env_idx}
-        self.task_env.reset(seed=seed, options=options)
-        self.elapsed[slice(None) if env_idx is None else env_idx] = 0
+        self.elapsed[self._reset_task(seed, env_idx)] = 0
         return self.observe(), {"mp_time": 0.0}
 
     def step(self, action) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         task_obs, reward, success = self._step_task(action)
+        terminated = self._terminated(success)
         self.elapsed += 1
-        truncated = (self.elapsed >= self.horizon) & ~success
-        return self.observe(task_obs), reward, success, truncated, {"success": success,
-                                                                    "mp_time": 0.0}
+        truncated = (self.elapsed >= self.horizon) & ~terminated
+        return self.observe(task_obs), reward, terminated, truncated, {
+            "success": success, "success_once": self.success_once.clone(), "mp_time": 0.0}

@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> dict:
                 obs, _, terminated, truncated, info = env.step(action)
                 stacked = stack.step(obs)
                 done = bool((terminated | truncated).all())
-            successes.append(float(info["success"].float().mean()))
+            successes.append(float(info["success_once"].float().mean()))
     env.close()
     result = {"env": env.env_id, "episodes": episodes, "trained_episodes": state["episode"],
               "success_rate": sum(successes) / episodes}

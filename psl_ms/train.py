@@ -83,7 +83,8 @@ def make_env(cfg: DictConfig, plan: Plan | None = None,
     """PSL's env over the task with this plan, or E2E's (`method=e2e`: no plan)."""
     common = dict(num_envs=cfg.num_envs, obs=cfg.obs, image_size=cfg.image_size,
                   global_size=cfg.global_size, reward_mode=cfg.reward_mode,
-                  sim_backend=cfg.sim_backend, record_dir=record_dir)
+                  sim_backend=cfg.sim_backend, record_dir=record_dir,
+                  ignore_terminations=after_success(cfg) == "continue")
     if cfg.method == "e2e":
         return E2EEnv(cfg.env, horizon=cfg.e2e_horizon, **common)
     if cfg.method != "psl":
@@ -93,6 +94,18 @@ def make_env(cfg: DictConfig, plan: Plan | None = None,
     return PSLEnv(cfg.env, plan=plan, stage_horizon=cfg.stage_horizon,
                   termination=cfg.termination, conditions=cfg.conditions,
                   sequencer=sequencer, condition_cfg=conditions, **common)
+
+
+AFTER_SUCCESS = ("continue", "bootstrap", "absorbing", "terminal")
+
+
+def after_success(cfg: DictConfig) -> str:
+    """What a success does to a training episode (`after_success` in train.yaml; a checkpoint
+    from before it has `train.success_value`, which always ended the episode)."""
+    mode = cfg.get("after_success") or cfg.train.get("success_value")
+    if mode not in AFTER_SUCCESS:
+        raise ValueError(f"after_success must be one of {AFTER_SUCCESS}, got {mode!r}")
+    return mode
 
 
 class CheckTask(Callback):
@@ -288,7 +301,7 @@ class Workspace:
             if done.any():
                 idx = done.nonzero().squeeze(1)
                 for i in idx.tolist():
-                    self.recent_success.append(float(info["success"][i]))
+                    self.recent_success.append(float(info["success_once"][i]))
                     self.writer.add_scalar("train/episode_return", float(ret[i]), self.episode)
                     self.episode += 1
                     pace.episode()
@@ -321,21 +334,19 @@ class Workspace:
 
     def _at_success(self, reward: torch.Tensor, terminated: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """(reward, terminal) to store for a step; success is the only termination of a PSL
-        episode. With a dense reward, ending there without a value would make hovering near
-        success worth more than reaching it; `train.success_value` says what it is worth:
-        `bootstrap` (default): the critic's own estimate, as DrQ-v2 on DeepMind Control (which
-        never terminates); `absorbing`: success's reward forever after, r / (1 - γ), as an
-        absorbing state; `terminal`: nothing more."""
-        mode = self.cfg.train.success_value
+        """(reward, terminal) to store for a step. Success is the only termination, and only
+        where it ends the episode (`after_success` other than `continue`). With a dense reward,
+        ending there without a value would make hovering near success worth more than reaching
+        it; `bootstrap`: the critic's own estimate, as DrQ-v2 on DeepMind Control (which never
+        terminates); `absorbing`: success's reward forever after, r / (1 - γ), as an absorbing
+        state; `terminal`: nothing more."""
+        mode = after_success(self.cfg)
         if mode == "absorbing":
             forever = reward / (1 - float(self.cfg.agent.discount))
             return torch.where(terminated.to(reward.device), forever, reward), terminated
         if mode == "bootstrap":
             return reward, torch.zeros_like(terminated)
-        if mode == "terminal":
-            return reward, terminated
-        raise ValueError(f"train.success_value must be absorbing, bootstrap or terminal: {mode!r}")
+        return reward, terminated  # terminal; continue never terminates
 
     def _log_train(self, metrics: dict[str, float], info: dict) -> None:
         row = {"step": self.step, "episode": self.episode, **metrics,
@@ -364,7 +375,7 @@ class Workspace:
                 stacked = stack.step(obs)
                 total += float(reward.sum())
                 done = bool((terminated | truncated).all())
-            successes.append(float(info["success"].float().mean()))
+            successes.append(float(info["success_once"].float().mean()))
             returns.append(total)
         if record:
             env.close()

@@ -62,6 +62,31 @@ def test_last_stage_condition_keeps_the_policy_in_control(lift):
     assert int(lift.stage[0]) == 0 and not truncated.any()
 
 
+def test_success_ends_the_episode_unless_terminations_are_ignored(lift):
+    """By default the step that succeeds terminates; with `ignore_terminations` (the official
+    code's `ignore_done`, the training default) the policy acts on to the last stage's
+    timeout, and `success_once` keeps what happened on the way."""
+    hold = GRASP_AND_LIFT + [act(0.0, -1.0)] * lift.stage_horizon
+    lift.reset(seed=2)
+    for a in hold:
+        _, _, terminated, truncated, info = lift.step(a)
+        if terminated.any() or truncated.any():
+            break
+    assert terminated.all() and info["success"].all() and lift.stage_steps[0] < lift.stage_horizon
+    ends = PSLEnv("Lift", ignore_terminations=True, **FAST)
+    try:
+        ends.reset(seed=2)
+        for k, a in enumerate(hold[:ends.stage_horizon]):
+            _, _, terminated, truncated, info = ends.step(a)
+            assert not terminated.any()
+            assert bool(truncated[0]) == (k == ends.stage_horizon - 1)
+        assert info["success_once"].all()
+        ends.reset(seed=3)
+        assert not ends.success_once.any()
+    finally:
+        ends.close()
+
+
 def test_condition_advances_to_the_next_stage_before_the_timeout():
     env = PSLEnv("Lift", plan=[("red cube", "grasp"), ("red cube", "grasp")], **FAST)
     try:

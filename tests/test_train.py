@@ -74,9 +74,10 @@ def test_e2e_baseline_runs_from_the_same_cli(tmp_path):
     workspace.env.close()
 
 
-def test_success_value_modes():
-    """Success ends a PSL episode: absorbing stores its reward forever (r / (1 - γ)) as a
-    terminal, bootstrap leaves the value to the critic, terminal cuts it."""
+def test_after_success_modes():
+    """Where a success ends the episode, absorbing stores its reward forever (r / (1 - γ)) as
+    a terminal, bootstrap leaves the value to the critic, terminal cuts it; `continue` never
+    terminates, so what it stores is the step as it came."""
     from types import SimpleNamespace
 
     import torch
@@ -87,10 +88,10 @@ def test_success_value_modes():
     reward = torch.tensor([0.5, 1.0])
     ended = torch.tensor([False, True])
 
-    def stored(mode):
-        fake = SimpleNamespace(cfg=OmegaConf.create({"train": {"success_value": mode},
+    def stored(mode, terminated=ended):
+        fake = SimpleNamespace(cfg=OmegaConf.create({"after_success": mode, "train": {},
                                                      "agent": {"discount": 0.9}}))
-        return Workspace._at_success(fake, reward, ended)
+        return Workspace._at_success(fake, reward, terminated)
 
     r, terminal = stored("absorbing")
     assert torch.allclose(r, torch.tensor([0.5, 10.0])) and terminal.tolist() == [False, True]
@@ -98,6 +99,8 @@ def test_success_value_modes():
     assert torch.equal(r, reward) and not terminal.any()
     r, terminal = stored("terminal")
     assert torch.equal(r, reward) and terminal.tolist() == [False, True]
+    r, terminal = stored("continue", torch.zeros(2, dtype=torch.bool))
+    assert torch.equal(r, reward) and not terminal.any()
     with pytest.raises(ValueError):
         stored("sometimes")
 

@@ -22,6 +22,12 @@ global_size: null        # global RGB-D cameras' pixels (perception); null: the 
                          # (its global_camera_size). The policy's global view is resized to image_size
 reward_mode: normalized_dense
 e2e_horizon: null        # E2E episode length; null: the task's max_episode_steps
+# What a success does to a training episode. continue (the official code's ignore_done): the
+# episode runs to its horizon and a success held keeps its reward coming, so placing is worth
+# more than hovering beside it. Or it ends the episode, and the success step is worth:
+# bootstrap (the critic's estimate) | absorbing (its reward forever, r / (1 - discount); it
+# saturated the actor in state runs) | terminal (nothing more: hovering pays). BENCHMARKS.md.
+after_success: continue
 
 train:
   episodes: 10000        # the paper's budget
@@ -33,11 +39,6 @@ train:
   log_every: 1000        # env steps between TensorBoard/CSV rows of losses
   torch_threads: 0       # torch's threads for this process; 0: torch's default (all cores);
                          # 1 beats 2 for small ops when other jobs load a 2-core box
-  # What the step that succeeds (and ends the episode) is worth: bootstrap (the critic's
-  # estimate, as DrQ-v2 on DeepMind Control) | absorbing (its reward forever, r / (1 - discount))
-  # | terminal (nothing more). With a dense reward, `terminal` makes hovering near success worth
-  # more than reaching it; `absorbing` saturated the actor in a state run (BENCHMARKS.md).
-  success_value: bootstrap
 
 # Stages are reached, as in the official code's training default, with simulator estimates and
 # teleports (conf/sequencer/default.yaml). The paper's full Seq module:
