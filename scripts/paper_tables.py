@@ -47,8 +47,7 @@ PIXEL_FIRST = {"psl": ("wrist", "both", "global", "state"),
 LEARNERS = ("psl", "e2e")
 
 # ----------------------------------------------------------------------------- the paper
-# Paper column → psl-ms task folder (the registry id without -v1). The Kitchen multi-stage
-# tasks are not built yet; their folders are named here so that they fill in as they land.
+# Paper column → psl-ms task folder (the registry id without -v1).
 TASK_OF = {
     "RS-Bread": "PickPlaceBread", "RS-Can": "PickPlaceCan", "RS-Milk": "PickPlaceMilk",
     "RS-Cereal": "PickPlaceCereal", "RS-NutRound": "NutAssemblyRound",
@@ -56,9 +55,8 @@ TASK_OF = {
     "RS-CanBread": "PickPlaceCanBread", "RS-NutAssembly": "NutAssembly",
     "K-MS-3": "KitchenMS3", "K-MS-5": "KitchenMS5", "K-MS-7": "KitchenMS7",
     "K-MS-10": "KitchenMS10",
+    "MW-BinPick": "MWBinPicking", "MW-Assembly": "MWAssembly", "MW-Hammer": "MWHammer",
 }
-NOT_BUILT = {"K-MS-3", "K-MS-5", "K-MS-7", "K-MS-10"}
-"""Columns whose task psl-ms has no class for yet."""
 
 # Names `env=` accepts for the built Robosuite tasks (tasks/*: `paper_name`, `aliases`), so that
 # collect needs no simulator import; anything else falls back to psl_ms.tasks.resolve.
@@ -90,6 +88,14 @@ TABLE2 = {  # tex: table:multi stage results (baselines printed "mean / std", PS
     "TAMP": (".71 / .05", ".72 / .25", "0.2 / 0.3", "1.0 / 0.0", _Z, _Z, _Z),
     "SayCan": (".73 / .05", ".63 / .21", ".23 / .21", "1.0 / 0.0", _Z, _Z, _Z),
     "PSL": (".85 ± .21", "0.9 ± 0.2", ".96 ± .08") + ("1.0 ± 0.0",) * 4,
+}
+TABLE_MW_COLS = ("MW-BinPick", "MW-Assembly", "MW-Hammer")
+TABLE_MW = {  # tex: table:metaworld two stage results (mean ± std)
+    "E2E": ("1.0 ± 0.0", "0.4 ± 0.5", "0.0 ± 1.0"),
+    "RAPS": ("0.0 ± 0.0", "0.3 ± .25", "1.0 ± 0.0"),
+    "TAMP": ("1.0 ± 0.0", "1.0 ± 0.0", "0.0 ± 0.0"),
+    "SayCan": ("1.0 ± 0.0", "0.5 ± .08", "1.0 ± 0.0"),
+    "PSL": ("1.0 ± 0.0",) * 3,
 }
 SIGMAS = (0.0, 0.01, 0.025, 0.1, 0.5)
 TABLE4 = {  # tex: table:pose_sigma_abl, on RS-Can
@@ -384,19 +390,15 @@ def write_tables(groups: dict[tuple[str, str], Group], skipped: list[str], root:
         "7 seeds × 10 evaluations, 10K episodes, from pixels", list(TABLE1_COLS), TABLE1,
         lambda row, i: t.cell(row, TASK_OF[TABLE1_COLS[i]]))
 
-    def table2(row: str, i: int) -> str:
-        col = TABLE2_COLS[i]
-        text = t.cell(row, TASK_OF[col])
-        return text + " (task not built)" if col in NOT_BUILT and text == NOT_RUN else text
-
     body += t.table(
         "Table 2: multi-stage (long-horizon)", "Table 2 (multistage results), mean task success "
         "at convergence; the paper prints the baselines as `mean / std` and PSL as `mean ± std`",
-        list(TABLE2_COLS), TABLE2, table2,
-        extra_rows=(("Stages", TABLE2_STAGES),),
-        notes=("The Kitchen multi-stage tasks (`K-MS-*`) are not built in psl-ms yet; their "
-               "results folders would be "
-               + ", ".join(f"`{TASK_OF[c]}`" for c in TABLE2_COLS if c in NOT_BUILT) + ".",))
+        list(TABLE2_COLS), TABLE2, lambda row, i: t.cell(row, TASK_OF[TABLE2_COLS[i]]),
+        extra_rows=(("Stages", TABLE2_STAGES),))
+    body += t.table(
+        "Meta-World two-stage", "the appendix's Meta-World two-stage table, success rate "
+        "mean ± std", list(TABLE_MW_COLS), TABLE_MW,
+        lambda row, i: t.cell(row, TASK_OF[TABLE_MW_COLS[i]]))
     body += t.table(
         "Table 4: noisy pose ablation on RS-Can", "Table 4 (noisy pose ablation), N(0, σ) added "
         "to each pose estimate", [f"σ={s:g}" for s in SIGMAS], TABLE4,

@@ -3,9 +3,9 @@
 A built task says what it is on its own class (`PSLTaskEnv.paper_name`, `description`,
 `reference_plan`, `labels`, `aliases`); :func:`resolve` finds it in ManiSkill's registry by any
 of its names, so `NutAssembly`, `RS-NutAssembly` and `NutAssembly-v1` all name the same task,
-and a task registered in a file of its own is found with no change here. `NOT_BUILT` keeps
-benchmark tasks that have no class yet (empty now: all of the paper's 23 are built), so that
-`TASKS`, the whole benchmark, stays complete for the planner's evaluation.
+and a task registered in a file of its own is found with no change here. `TASKS`, the
+paper's benchmark for the planner's evaluation, is every registered task of the paper's suites
+(all 23 are built).
 """
 
 from __future__ import annotations
@@ -57,11 +57,6 @@ def registered_ids() -> list[str]:
     return list(registered())
 
 
-NOT_BUILT: tuple[TaskSpec, ...] = ()
-"""The paper's tasks with no class yet: none since every suite was built. A new benchmark's
-unbuilt tasks go here, so that the planner's evaluation covers them before their classes exist."""
-
-
 def _key(name: str) -> str:
     return re.sub(r"[^a-z0-9]", "", name.lower().removesuffix("-v1"))
 
@@ -72,13 +67,11 @@ def _names(entry: TaskSpec) -> tuple[str, ...]:
 
 def _paper_tasks() -> tuple[TaskSpec, ...]:
     built = [TaskSpec.of(cls) for cls in registered().values() if cls.suite in PAPER_SUITES]
-    names = {s.paper_name for s in built}
-    rest = [s for s in NOT_BUILT if s.paper_name not in names]  # a task built since
-    return tuple(sorted((*built, *rest), key=lambda s: PAPER_SUITES.index(s.suite)))
+    return tuple(sorted(built, key=lambda s: PAPER_SUITES.index(s.suite)))
 
 
 TASKS: tuple[TaskSpec, ...] = _paper_tasks()
-"""The paper's benchmark, built or not, in its suites' order."""
+"""The paper's benchmark, in its suites' order."""
 
 
 def _lookup(name: str) -> TaskSpec | None:
@@ -87,11 +80,11 @@ def _lookup(name: str) -> TaskSpec | None:
         entry = TaskSpec.of(cls)
         if key in {_key(n) for n in _names(entry)}:
             return entry
-    return next((s for s in NOT_BUILT if key in {_key(n) for n in _names(s)}), None)
+    return None
 
 
 def spec(name: str) -> TaskSpec:
-    """The entry for any of a task's names (built or not)."""
+    """The entry for any of a task's names."""
     entry = _lookup(name)
     if entry is None:
         raise KeyError(f"unknown task {name!r}; benchmark tasks: "
@@ -102,10 +95,8 @@ def spec(name: str) -> TaskSpec:
 def resolve(name: str) -> str:
     """Registry id for `env=...`; raises a ValueError listing the PSL tasks that exist."""
     entry = _lookup(name)
-    available = registered()
-    if entry is not None and entry.env_id in available:
+    if entry is not None:
         return entry.env_id
-    what = "not built yet" if entry is not None else "unknown"
-    raise ValueError(f"{what} env {name!r}; PSL tasks: "
+    raise ValueError(f"unknown env {name!r}; PSL tasks: "
                      + ", ".join(f"{i.removesuffix('-v1')} ({cls.paper_name})"
-                                 for i, cls in available.items()))
+                                 for i, cls in registered().items()))

@@ -8,6 +8,26 @@ import pytest  # noqa: E402
 import psl_ms  # noqa: E402,F401  (registers the tasks)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def render_device_kept():
+    """SAPIEN frees its render device, and with it the shaders lavapipe compiled (about 17 s
+    here), when the last scene that renders is freed: every rendering test after another's
+    teardown paid that again. One RenderSystem held for the session keeps the device. Only on
+    the CPU renderer: a GPU machine renders on its CUDA device, which this would preempt."""
+    import torch
+
+    if torch.cuda.is_available():
+        yield None
+        return
+    import sapien
+
+    try:
+        kept = sapien.render.RenderSystem(sapien.Device("cpu"))
+    except RuntimeError:  # no renderer on this machine: the render tests skip or fail alone
+        kept = None
+    yield kept
+
+
 @pytest.fixture
 def make_env():
     """gym.make with CPU physics and rendering off unless asked; closes what it made."""

@@ -172,6 +172,32 @@ def test_turn_from_the_knob_principal_axis():
     assert abs(fold_half_pi(math.pi - 0.2) - 0.2) < 1e-9
 
 
+def test_a_turn_is_not_read_from_a_view_that_hides_the_direction():
+    """A hand over the knob leaves a stub or the round hub: neither is a turn."""
+    start = scene(knob=bar(0.3))
+    stub = bar(0.3 + 0.7)[:20]  # a quarter of the bar: the rest occluded
+    assert not condition_met("turn", scene(knob=stub), start, "knob")
+    hub = box_points((0.0, -0.2, 0.02), (0.015, 0.015, 0.003))  # no preferred direction
+    assert not condition_met("turn", scene(knob=hub), start, "knob")
+
+
+def test_a_lever_turns_about_its_pivot():
+    """A lever's turn is the direction from its pivot to what is seen of it, so half of it
+    occluded still reads its turn (with the occlusion guard off)."""
+    pivot = (0.0, -0.2, 0.02)
+
+    def lever(angle, upto=1.0):
+        d = torch.tensor([math.cos(angle), math.sin(angle), 0.0])
+        return torch.linspace(0.01, 0.06 * upto, 12)[:, None] * d + torch.tensor(pivot)
+
+    stage = Stage("knob", params={"pivot": pivot, "min_visible_fraction": 0.0})
+    start = scene(knob=lever(0.0))
+    assert condition_met("turn", scene(knob=lever(-0.6, upto=0.5)), start, stage)
+    assert not condition_met("turn", scene(knob=lever(-0.2)), start, stage)
+    # A lever has a sign: π - 0.2 is a turn of π - 0.2, not 0.2.
+    assert condition_met("turn", scene(knob=lever(math.pi - 0.2)), start, stage)
+
+
 # ----------------------------------------------------------------------------------------------
 # Simulator-truth conditions on hand-made snapshots
 

@@ -9,7 +9,7 @@ from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
 from psl_ms.tasks.kitchen.scene import ELEMENTS
-from psl_ms.tasks.names import NOT_BUILT, TASKS, registered, spec
+from psl_ms.tasks.names import TASKS, registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 SINGLES = ["KitchenMicrowave-v1", "KitchenSlide-v1", "KitchenLight-v1", "KitchenBurner-v1",
@@ -47,7 +47,7 @@ def place_kettle(task, x: float, y: float, dz: float = 0.0) -> None:
 @pytest.mark.parametrize("env_id", SINGLES)
 def test_singles_carry_the_papers_entry(env_id):
     cls = registered()[env_id]
-    assert cls.suite == "kitchen" and env_id not in {s.env_id for s in NOT_BUILT}
+    assert cls.suite == "kitchen"
     entry = spec(cls.paper_name)
     assert entry.env_id == env_id and entry.reply == cls.paper_reply
     assert entry.plan == cls.reference_plan

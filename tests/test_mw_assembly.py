@@ -12,7 +12,7 @@ from mani_skill.utils.structs.pose import Pose
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import yaw_quaternions
-from psl_ms.tasks.names import NOT_BUILT, registered, spec
+from psl_ms.tasks.names import registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 TASKS = ["MWAssembly-v1", "MWDisassemble-v1"]
@@ -32,7 +32,6 @@ def put_wrench(task, ring_xyz) -> None:
 def test_registered_with_the_papers_entry(env_id):
     cls = registered()[env_id]
     assert cls.suite == "metaworld" and cls.grasp_part == "handle"
-    assert env_id not in {s.env_id for s in NOT_BUILT}
     entry = spec(cls.paper_name)
     assert entry.env_id == env_id and entry.reply == cls.paper_reply
     assert spec(env_id).plan == cls.reference_plan

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
-from psl_ms.tasks.names import NOT_BUILT, registered, spec
+from psl_ms.tasks.names import registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 ENV = "MWHammer-v1"
@@ -25,7 +25,6 @@ def test_registered_with_the_papers_entry():
 
     cls = registered()[ENV]
     assert cls.suite == "metaworld"
-    assert ENV not in {s.env_id for s in NOT_BUILT}
     entry = spec("MW-Hammer")
     assert entry.env_id == ENV and entry.reply == cls.paper_reply
     assert entry.plan == (("red hammer", "grasp"), ("nail", "push"))

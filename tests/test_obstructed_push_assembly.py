@@ -9,20 +9,9 @@ import torch
 from scene_edit import place
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
-from psl_ms.tasks.names import NOT_BUILT, registered, spec
 from psl_ms.tasks.oracle import Oracle
 
 NEW = ["ObstructedPush-v1", "ObstructedAssembly-v1"]
-
-
-@pytest.mark.parametrize("env_id", NEW)
-def test_registered_with_the_papers_entry(env_id):
-    cls = registered()[env_id]
-    assert cls.suite == "obstructed"
-    assert env_id not in {s.env_id for s in NOT_BUILT}
-    entry = spec(cls.paper_name)
-    assert entry.env_id == env_id and entry.reply == cls.paper_reply
-    assert spec(env_id).plan == cls.reference_plan
 
 
 def test_paper_names_resolve():

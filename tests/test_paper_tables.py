@@ -117,8 +117,9 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
     assert summary["plots"] == [str(png)] and summary["runs"] == 5
     # Table 1: RS-Can's E2E, SayCan, PSL; Table 4: σ=0's SayCan, PSL; ablation: both.
     assert summary["cells_filled"] == 7
-    assert summary["cells_not_implemented"] == 2 * 6 + 2 * 7
-    total = 3 * 6 + 3 * 7 + 2 * 5 + 1 * 2
+    # RAPS and TAMP rows of Tables 1 and 2 and the Meta-World table.
+    assert summary["cells_not_implemented"] == 2 * 6 + 2 * 7 + 2 * 3
+    total = 3 * 6 + 3 * 7 + 3 * 3 + 2 * 5 + 1 * 2
     assert summary["cells_filled"] + summary["cells_not_run"] == total
 
 

@@ -205,8 +205,14 @@ def test_a_task_class_says_what_psl_needs_to_know(env_id):
     assert cls.oracle is not None, f"{env_id} has no oracle"
 
 
-def test_not_built_keeps_only_what_has_no_class():
-    from psl_ms.tasks.names import NOT_BUILT
+@pytest.mark.parametrize("entry", TASKS, ids=lambda e: e.paper_name)
+def test_the_papers_benchmark_is_read_off_the_task_classes(entry):
+    """The planner's benchmark has the paper's 23 tasks, each found by its paper name and
+    registry id, with the class's own description, plan and Appendix F reply."""
+    from psl_ms.tasks.names import registered
 
-    assert not {s.env_id for s in NOT_BUILT} & set(BUILT)
-    assert len(TASKS) == 23  # the paper's benchmark, for the planner
+    assert len(TASKS) == 23
+    cls = registered()[entry.env_id]
+    assert spec(entry.paper_name) == spec(entry.env_id) == entry
+    assert entry.reply == cls.paper_reply and entry.plan == cls.reference_plan
+    assert resolve(entry.paper_name) == resolve(entry.short_name) == entry.env_id

@@ -250,10 +250,6 @@ def is_caged(points: torch.Tensor, robot: RobotState, p: Mapping[str, Any]
     return gap - extent <= p["tight_tol"], len(inside)
 
 
-def axis_angle_of(points: torch.Tensor, axis: Sequence[float]) -> float:
-    return principal_axis_angle(points, axis)[0]
-
-
 def fold_half_pi(delta: float) -> float:
     """|difference| of two axis angles (each defined mod π), in [0, π/2]."""
     d = abs((delta + math.pi / 2) % math.pi - math.pi / 2)
@@ -455,18 +451,37 @@ def _close_vision(now, start, stage, robot, p) -> Result:
 
 
 def _turn_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
+    """The knob's turn as its visible points' principal axis about `axis`, from the stage's
+    start (or `zero_angle`). A view that says nothing of the direction is no reading: too few
+    points, fewer than `min_visible_fraction` of those seen at the stage's start (a hand over
+    the knob leaves a stub pointing anywhere), or no clear axis (anisotropy under
+    `min_anisotropy`: the round hub alone). A lever turning about a pivot off its centre
+    (`pivot`, a world point) reads as the direction from the pivot to its points' centroid,
+    which any visible stretch of it keeps."""
+    def direction(pts: torch.Tensor, when: str) -> float | str:
+        if len(pts) < now.cfg.min_points:
+            return f"no knob points{when}"
+        if p["pivot"] is not None:
+            return _hinge_angle(pts.mean(0), p["pivot"], p["axis"])
+        angle, anisotropy = principal_axis_angle(pts, p["axis"])
+        if anisotropy < p["min_anisotropy"]:
+            return f"knob points{when} show no direction (anisotropy {anisotropy:.2f})"
+        return angle
+
     pts_now = now.points(stage.label)
-    if len(pts_now) < now.cfg.min_points:
-        return _invalid("no knob points")
-    angle = axis_angle_of(pts_now, p["axis"])
+    angle = direction(pts_now, "")
+    if isinstance(angle, str):
+        return _invalid(angle)
     if p["zero_angle"] is not None:
-        ref = float(p["zero_angle"])
+        ref: float | str = float(p["zero_angle"])
     else:
         pts_start = start.points(stage.label)
-        if len(pts_start) < start.cfg.min_points:
-            return _invalid("no knob points at stage start")
-        ref = axis_angle_of(pts_start, p["axis"])
-    turned = fold_half_pi(angle - ref)
+        if len(pts_now) < p["min_visible_fraction"] * len(pts_start):
+            return _invalid(f"knob occluded: {len(pts_now)} of {len(pts_start)} points seen")
+        ref = direction(pts_start, " at stage start")
+    if isinstance(ref, str):
+        return _invalid(ref)
+    turned = abs(_wrap_pi(angle - ref)) if p["pivot"] is not None else fold_half_pi(angle - ref)
     return Result(turned >= p["threshold"], turned, True, f"turned {turned:.3f}")
 
 

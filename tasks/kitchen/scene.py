@@ -125,8 +125,9 @@ class KitchenEnv(PSLTaskEnv):
     knob_x: ClassVar[float] = -0.10
     knob_y: ClassVar[dict[str, float]] = {
         "top left": 0.15, "bottom left": 0.05, "bottom right": -0.05, "top right": -0.15}
-    knob_hub: ClassVar[tuple[float, float]] = (0.018, 0.006)  # radius, half height
-    knob_bar: ClassVar[tuple[float, float, float]] = (0.025, 0.006, 0.0125)  # half sizes
+    knob_hub: ClassVar[tuple[float, float]] = (0.014, 0.006)  # radius, half height
+    knob_bar: ClassVar[tuple[float, float, float]] = (0.035, 0.006, 0.0125)  # half sizes: a bar
+    # well past the hub, so that its direction still shows with a hand over its middle
     knob_limits: ClassVar[tuple[float, float]] = (-1.57, 0.0)
     knob_friction: ClassVar[float] = 0.02
     stove_x: ClassVar[tuple[float, float]] = (-0.07, 0.23)
@@ -216,8 +217,8 @@ class KitchenEnv(PSLTaskEnv):
         """The stage condition that says the same as element `name`'s done test, from its
         geometry: a joint's change from the stage start past |goal| - tolerance (every
         element starts at 0), measured by the cameras as the handle's turn about the hinge,
-        the bar's travel along the slide, the knob's turn about the vertical or the kettle's
-        travel towards the back burner."""
+        the bar's travel along the slide, the knob's turn about the vertical (the light
+        switch's lever about its pivot) or the kettle's travel towards the back burner."""
         e = ELEMENTS[name]
         reach = abs(e.goal) - e.tolerance
         if name == "microwave":
@@ -239,8 +240,9 @@ class KitchenEnv(PSLTaskEnv):
         if name == "kettle":
             return {"distance": self.kettle_travel - self.kettle_tolerance,
                     "direction": (1.0, 0.0, 0.0)}
+        pivot = (*self.light_hinge, self.lever_z) if name == "light switch" else None
         return {"threshold": reach, "axis": (0.0, 0.0, 1.0), "zero_angle": None,
-                "zero_qpos": None}
+                "zero_qpos": None, "pivot": pivot}
 
     # --------------------------------------------------------------------- geometry
     @property

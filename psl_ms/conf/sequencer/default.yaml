@@ -75,7 +75,8 @@ conditions:                    # defaults; the top-level `conditions=` says sim 
   close: {threshold: 0.1, joint: revolute, hinge_point: null, hinge_axis: [0.0, 0.0, 1.0],
           closed_reference: null, closed_qpos: null, joint_label: null}
   turn: {threshold: 0.5, axis: [0.0, 0.0, 1.0], zero_angle: null, zero_qpos: null,
-         joint_label: null}
+         joint_label: null, min_anisotropy: 0.5,
+         min_visible_fraction: 0.35, pivot: null}
 
 # This run's stage-condition thresholds over the task's own (`condition_params()`, derived from
 # its geometry) and the defaults above: {condition: {param: value}}.

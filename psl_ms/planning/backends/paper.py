@@ -1,5 +1,5 @@
 """The GPT-4 replies the paper publishes in Appendix F, replayed as recorded. Each task keeps its
-own (`PSLTaskEnv.paper_reply`; `tasks.names.NOT_BUILT` for the paper's tasks not built yet).
+own (`PSLTaskEnv.paper_reply`).
 
 The text is as the paper typesets it: LaTeX turns ``x" into “x” and a lone " into ”, so quotes
 are curly and sometimes mismatched (“red can’), and the pick-place replies end in `)])`. Replaying
