@@ -64,6 +64,14 @@ def reply_loss(model, ids, mask, rows, cols):
     return F.cross_entropy(logits, ids[rows, cols])
 
 
+def bf16_is_native() -> bool:
+    """Whether this CPU has bf16 arithmetic of its own (oneDNN's test)."""
+    import torch
+
+    check = getattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", None)
+    return bool(check()) if check is not None else False
+
+
 def train(out: Path, steps: int = 500, batch: int = 8, lr: float = 1e-3, rank: int = 8,
           seed: int = 0, threads: int | None = 2, log_every: int = 10,
           dev: int = DEV_TASKS) -> dict:
@@ -91,10 +99,14 @@ def train(out: Path, steps: int = 500, batch: int = 8, lr: float = 1e-3, rank: i
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warmup) * 0.5 * (
         1 + math.cos(math.pi * min(s, steps) / steps)))
 
+    # bf16 only where the CPU computes it (AVX-512 BF16, AMX): elsewhere oneDNN emulates it,
+    # 16× slower than fp32 per step on an AVX2-only EPYC (BENCHMARKS.md).
+    bf16 = bf16_is_native()
+
     def dev_loss() -> float:
         model.eval()
         total = 0.0
-        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             for i in range(0, len(dev_rows), 32):
                 chunk = dev_rows[i:i + 32]
                 total += float(reply_loss(model, *_batch(chunk))) * len(chunk)
@@ -105,7 +117,7 @@ def train(out: Path, steps: int = 500, batch: int = 8, lr: float = 1e-3, rank: i
     before = dev_loss()
     model.train()
     for step in range(steps):
-        with torch.autocast("cpu", dtype=torch.bfloat16):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
             loss = reply_loss(model, *_batch(train_rows[step * batch:(step + 1) * batch]))
         loss.backward()
         torch.nn.utils.clip_grad_norm_(params, 1.0)
@@ -130,6 +142,6 @@ def train(out: Path, steps: int = 500, batch: int = 8, lr: float = 1e-3, rank: i
                "examples_seen": steps * batch, "dev_loss_before": round(before, 4),
                "dev_loss_after": round(after, 4), "train_loss_last": round(
                    sum(history[-log_every:]) / max(1, len(history[-log_every:])), 4),
-               "seconds": round(time.perf_counter() - t0, 1)}
+               "seconds": round(time.perf_counter() - t0, 1), "bf16": bf16}
     (out / "training.json").write_text(json.dumps(figures, indent=2) + "\n")
     return figures
