@@ -1,26 +1,47 @@
 """The paper's SayCan re-implementation (Appendix D): the plan, the Sequencing module to each
 stage, then hand-engineered primitives instead of a learned policy.
 
+Appendix D describes two, and they are the paper's:
 - grasp: lower the open gripper until it is blocked (it touched the object or the table),
   close, lift;
 - place: lower the held object until it is blocked, open, lift.
 
-"Blocked" is proprioceptive: the TCP stops following a downward command, judged from the third
-step of each lowering on (`pd_ee_delta_pose` from rest covers only about 2 mm of the first 1 cm
-command, which reads as blocked). Lifts go on until the TCP has risen `lift`, not for a fixed
-number of commands (the controller covers about 40 % of each). Affordances are 1, as in the
-paper's motion-planned skills.
+The paper's SayCan also solves K-MS-3 (Table 2), whose stages push the kettle and turn two
+knobs; §4 names "heuristic action primitives" without describing them. These are psl-ms's, each
+open-loop from the Seq module's pose and the stage's task-owned parameters (`stage_params`), as
+a hand-engineered skill would be:
+- push: rise, turn the open hand's broad side to the push (its two fingertips either side of
+  the object's centre: one fingertip alone slides a round object sideways), go behind the
+  object (its extent against the push direction, from its points), lower until blocked, rise a
+  little, push along the direction past the condition's distance, back to where it began;
+- turn: grasp, then turn the hand about the vertical (about the task's pivot, where the part
+  swings about one) past the condition's threshold. Which way is not given: clockwise seen
+  from above first, the other way when the part does not follow (a joint limit blocks it);
+- open: grasp the handle, then carry it along the joint: about the hinge (revolute) or along
+  the slide (prismatic), either way as for turn.
+`close` has no primitive (the door's travel from its current opening is not estimated), and
+none acts with a held object (a hammer's push of a nail is tool use): such a stage is left
+undone and reported under `no_skill`.
+
+"Blocked" is proprioceptive: the TCP stops following a command, judged from the third step of a
+motion on (`pd_ee_delta_pose` from rest covers only about 2 mm of the first 1 cm command, which
+reads as blocked). Motions go on until the TCP has moved the wanted distance or angle, not for a
+fixed number of commands (the controller covers about 40 % of each). Affordances are 1, as in
+the paper's motion-planned skills.
 """
 
 from __future__ import annotations
 
+import itertools
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 
-from psl_ms.sequencing.sequencer import Sequencer
+from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, collision_boxes
 from psl_ms.tasks import resolve
 
 OPEN, CLOSED = 1.0, -1.0
@@ -32,11 +53,22 @@ class SayCan:
     lower_step: float = 0.01  # m commanded per control step while lowering
     blocked_below: float = 0.002  # m: less progress than this means contact
     max_lower_steps: int = 30
-    start_steps: int = 2  # steps of a lowering before "blocked" is judged (it starts from rest)
+    start_steps: int = 2  # steps of a motion before "blocked" is judged (it starts from rest)
     grip_steps: int = 8
     lift: float = 0.1  # m the TCP rises after a grasp or a place
     lift_step: float = 0.02
     max_lift_steps: int = 20
+    move_step: float = 0.01  # m commanded per control step of a push or a slide
+    push_clear: float = 0.05  # m risen before going behind the object
+    push_gap: float = 0.03  # m between the object's back and the TCP before a push
+    push_height: float = 0.02  # m risen from where lowering behind the object was blocked
+    push_margin: float = 0.04  # m pushed past the condition's distance
+    turn_step: float = 0.05  # rad commanded per control step of a turn
+    turn_margin: float = 0.15  # rad turned past the condition's threshold
+    turn_blocked_below: float = 0.01  # rad: less progress than this per step means blocked
+    max_turn_steps: int = 200  # the controller turns about 40 % of each command
+    skills: tuple[str, ...] = ("push", "turn", "open")  # beyond grasp and place
+    hand_bulk: str = "camera_link"  # the hand's link that sticks out past the fingers
 
     def __init__(self, env: str, sequencer: Mapping[str, Any], global_size: int | None = None):
         cameras = ("global_left", "global_right")  # the task's two global RGB-D views
@@ -49,59 +81,228 @@ class SayCan:
         self.sequencer = Sequencer(self.task, sequencer)
         self.gripper = OPEN
         self.steps = 0
+        arm = self.task.agent.controller.controllers["arm"].config
+        # ManiSkill maps a unit action to pos_upper metres and, by its own convention, to
+        # rot_lower (negative) radians.
+        self.pos_scale, self.rot_scale = float(arm.pos_upper), float(arm.rot_lower)
 
-    def act(self, dz: float = 0.0, gripper: float | None = None) -> None:
+    # ------------------------------------------------------------------ the hand
+    def act(self, delta: Sequence[float] = (0.0, 0.0, 0.0), yaw: float = 0.0,
+            gripper: float | None = None) -> None:
+        """One control step: move the TCP by `delta` (m) and turn it by `yaw` (rad) about the
+        vertical, both as commands the controller follows in part."""
         self.gripper = self.gripper if gripper is None else gripper
         action = torch.zeros(7)
-        action[2] = dz / 0.1  # pd_ee_delta_pose: 0.1 m per unit action
+        action[:3] = torch.as_tensor(delta, dtype=torch.float32) / self.pos_scale
+        action[5] = yaw / self.rot_scale
         action[6] = self.gripper
         self.env.step(action)
         self.steps += 1
 
-    def tcp_z(self) -> float:
-        return float(self.task.agent.tcp_pose.p[0, 2])
+    def tcp(self) -> np.ndarray:
+        return self.task.agent.tcp_pose.p[0].cpu().numpy().astype(np.float64)
 
-    def lower_until_blocked(self) -> None:
-        for k in range(self.max_lower_steps):
+    def tcp_z(self) -> float:
+        return float(self.tcp()[2])
+
+    def tcp_yaw(self) -> float:
+        """Yaw of the TCP's x axis: for a top-down hand, how far it has turned about the
+        vertical."""
+        w, x, y, z = self.task.agent.tcp_pose.q[0].tolist()
+        return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+
+    def lower_until_blocked(self, patience: int = 1, max_steps: int | None = None) -> None:
+        """Lower until `patience` steps in a row make less than `blocked_below` progress (the
+        pick and place primitives stop at the first: the paper's figures were taken so; a
+        lowering right after another motion waits for a second, as the arm's response dips
+        while it turns from one direction to the other)."""
+        slow = 0
+        for k in range(max_steps or self.max_lower_steps):
             before = self.tcp_z()
-            self.act(-self.lower_step)
-            if k >= self.start_steps and before - self.tcp_z() < self.blocked_below:
+            self.act((0.0, 0.0, -self.lower_step))
+            slow = slow + 1 if before - self.tcp_z() < self.blocked_below else 0
+            if k >= self.start_steps and slow >= patience:
                 return
 
     def grip(self, gripper: float) -> None:
         for _ in range(self.grip_steps):
-            self.act(0.0, gripper)
+            self.act(gripper=gripper)
 
-    def raise_tcp(self) -> None:
-        start = self.tcp_z()
+    def raise_tcp(self, lift: float | None = None) -> None:
+        start, lift = self.tcp_z(), self.lift if lift is None else lift
         for _ in range(self.max_lift_steps):
-            if self.tcp_z() - start >= self.lift:
+            if self.tcp_z() - start >= lift:
                 return
-            self.act(self.lift_step)
+            self.act((0.0, 0.0, self.lift_step))
 
+    def move_by(self, delta: np.ndarray) -> float:
+        """Move the TCP by `delta` (m, world) until it has, or until it is blocked; returns
+        the distance covered along `delta`."""
+        length = float(np.linalg.norm(delta))
+        if length < 1e-6:
+            return 0.0
+        unit, start = delta / length, self.tcp()
+        covered, slow = 0.0, 0
+        for k in range(math.ceil(length / self.move_step) * 4 + 10):
+            step = min(self.move_step, length - covered)
+            before = covered
+            self.act(unit * step)
+            covered = float((self.tcp() - start) @ unit)
+            slow = slow + 1 if covered - before < self.blocked_below / 2 else 0
+            if covered >= length - 1e-3 or (k >= self.start_steps and slow >= 2):
+                break
+        return covered
+
+    def turn_by(self, angle: float, pivot: np.ndarray | None = None,
+                step: float | None = None) -> float:
+        """Turn the TCP about the vertical by `angle` (rad; about `pivot`'s vertical if given,
+        carrying the TCP round it) until it has, or until it is blocked; returns the angle
+        turned in `angle`'s direction."""
+        sign, last, turned, slow = math.copysign(1.0, angle), self.tcp_yaw(), 0.0, 0
+        step = step or self.turn_step
+        for k in range(self.max_turn_steps):
+            d = sign * min(step, abs(angle) - turned)
+            delta = np.zeros(3)
+            if pivot is not None:
+                arm = self.tcp()[:2] - pivot[:2]
+                c, s = math.cos(d), math.sin(d)
+                delta[:2] = np.array([c * arm[0] - s * arm[1], s * arm[0] + c * arm[1]]) - arm
+            before = turned
+            self.act(delta, d)
+            yaw = self.tcp_yaw()
+            turned += sign * _wrap(yaw - last)  # unwrapped: a turn may pass through ±π
+            last = yaw
+            slow = slow + 1 if turned - before < self.turn_blocked_below else 0
+            if turned >= abs(angle) - 1e-3 or (k >= self.start_steps and slow >= 2):
+                break
+        return turned
+
+    # --------------------------------------------------------------- primitives
+    def open_hand(self) -> None:
+        """Open the fingers before a grasp of any kind (a push leaves them closed)."""
+        if self.gripper != OPEN:
+            self.grip(OPEN)
+
+    def grasp(self, region: str) -> None:
+        self.open_hand()
+        self.lower_until_blocked()
+        self.grip(CLOSED)
+        self.raise_tcp()
+
+    def place(self, region: str) -> None:
+        self.lower_until_blocked()
+        self.grip(OPEN)
+        self.raise_tcp()
+
+    def push(self, region: str) -> bool:
+        p = self.task.stage_params(region, "push")
+        if p.get("direction") is None:
+            return False
+        d = np.asarray(p["direction"], dtype=np.float64)[:2]
+        d /= np.linalg.norm(d)
+        self.open_hand()  # the two fingertips either side of the push: a two-point contact
+        self.raise_tcp(self.push_clear)
+        self._face(d)
+        behind = max(0.0, float(((self._points(region)[:, :2] - self.tcp()[:2]) @ -d).max()))
+        self.move_by(np.r_[-(behind + self.push_gap) * d, 0.0])
+        self.lower_until_blocked(patience=2, max_steps=4 * self.max_lower_steps)
+        self.raise_tcp(self.push_height)
+        pushed = self.move_by(np.r_[(p["distance"] + self.push_margin + self.push_gap) * d, 0.0])
+        self.move_by(np.r_[-pushed * d, 0.0])  # back where the push began: out from under things
+        self.raise_tcp()
+        return True
+
+    def turn(self, region: str) -> bool:
+        p = self.task.stage_params(region, "turn")
+        pivot = None if p.get("pivot") is None else np.asarray(p["pivot"], dtype=np.float64)
+        self.open_hand()
+        self.lower_until_blocked(patience=2)
+        self.grip(CLOSED)
+        self._turn_either_way(p["threshold"] + self.turn_margin, pivot)
+        self.grip(OPEN)
+        self.raise_tcp()
+        return True
+
+    def open(self, region: str) -> bool:
+        p = self.task.stage_params(region, "open")
+        self.open_hand()
+        self.lower_until_blocked(patience=2)
+        self.grip(CLOSED)
+        if p.get("joint") == "prismatic":
+            axis = np.asarray(p["hinge_axis"], dtype=np.float64)
+            travel = p["threshold"] + self.push_margin
+            if self.move_by(-travel * axis) < 2 * self.blocked_below:
+                self.move_by(travel * axis)
+        else:
+            hinge = p.get("hinge_point")
+            self._turn_either_way(p["threshold"] + self.turn_margin,
+                                  None if hinge is None else np.asarray(hinge, dtype=np.float64))
+        self.grip(OPEN)
+        self.raise_tcp()
+        return True
+
+    def _face(self, direction: np.ndarray) -> None:
+        """Turn the hand, up in the air, so the fingers' broad side faces `direction` and what
+        the hand carries off its axis (the wrist camera of `panda_wristcam`) trails: a camera
+        that leads meets the object first. Round the other way where the wrist's limit stops
+        the first."""
+        yaw = self.tcp_yaw()
+        want = math.atan2(direction[1], direction[0])  # the TCP's x axis along the push
+        bulk = self.task.agent.robot.links_map.get(self.hand_bulk)
+        if bulk is not None:  # on the TCP's +x side: x against the push
+            arm = bulk.pose.p[0].cpu().numpy()[:2] - self.tcp()[:2]
+            if arm @ np.array([math.cos(yaw), math.sin(yaw)]) > 0:
+                want += math.pi
+        delta = _wrap(want - yaw)
+        free = -self.rot_scale  # the controller's largest turn per step: nothing is held
+        if abs(delta) > self.turn_blocked_below and \
+                self.turn_by(delta, step=free) < abs(delta) - 0.1:
+            delta = _wrap(want - self.tcp_yaw())
+            self.turn_by(delta - math.copysign(2 * math.pi, delta), step=free)
+
+    def _turn_either_way(self, angle: float, pivot: np.ndarray | None) -> None:
+        if self.turn_by(-angle, pivot) < 2 * self.turn_blocked_below:
+            self.turn_by(angle, pivot)
+
+    def _points(self, label: str) -> np.ndarray:
+        """The label's points as the Seq module sees them: from the cameras with vision
+        estimates, else its collision boxes' corners."""
+        estimator = self.sequencer.estimator
+        if isinstance(estimator, VisionEstimator):
+            return estimator.scene(0, [label]).points(label).cpu().numpy().astype(np.float64)
+        boxes = [collision_boxes(entity)[0] for entity in self.task.vocabulary[label]]
+        return np.array([corner for lo, hi in boxes
+                         for corner in itertools.product(*zip(lo, hi, strict=True))])
+
+    # ------------------------------------------------------------------ episodes
     def run(self, plan: Sequence[tuple[str, str]], seed: int) -> dict[str, Any]:
         self.env.reset(seed=seed)
         held = self.task.held_at_start  # an object the episode starts with in the hand
         self.gripper, self.steps = (OPEN if held is None else CLOSED), 0
         env0 = torch.tensor([0])
-        failures, mp_time, reasons = 0, 0.0, []
+        failures, mp_time, reasons, skipped = 0, 0.0, [], []
         for region, condition in plan:
             outcome = self.sequencer.move_to(region, condition, env0,
                                              held=held if condition == "place" else None)
             mp_time += outcome.seconds
             failures += int((~outcome.reached).sum())
             reasons += [f"{condition} {region}: {r}" for r in outcome.reason if r]
-            self.lower_until_blocked()
             if condition == "grasp":
-                self.grip(CLOSED)
+                self.grasp(region)
                 held = region
-            else:
-                self.grip(OPEN)
+            elif condition == "place":
+                self.place(region)
                 held = None
-            self.raise_tcp()
+            elif (condition not in self.skills or held is not None  # no tool use
+                  or not getattr(self, condition)(region)):
+                skipped.append(f"{condition} {region}")
         info = self.task.evaluate()
         return {"success": bool(info["success"][0]), "steps": self.steps, "mp_time": mp_time,
-                "sequence_failed": failures, "failures": reasons}
+                "sequence_failed": failures, "failures": reasons, "no_skill": skipped}
 
     def close(self) -> None:
         self.env.close()
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi

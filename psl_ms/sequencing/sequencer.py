@@ -50,14 +50,23 @@ class Estimate:
             self.grasp = self.position
 
 
-def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
-    """Centre of each sub-scene's collision box (PhysX's own AABB) above the table top: what
-    the vision estimate of an object's points approximates, so sim and vision targets agree."""
-    rows = []
+def collision_boxes(entity) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each sub-scene's world-axis collision box (PhysX's own tight AABB) of an actor or link,
+    as (low, high) corners."""
+    boxes = []
     for obj in entity._objs:
         body = obj if isinstance(obj, sapien.physx.PhysxRigidBaseComponent) else \
             obj.find_component_by_type(sapien.physx.PhysxRigidBaseComponent)
         lo, hi = (np.array(v, dtype=np.float64) for v in body.compute_global_aabb_tight())
+        boxes.append((lo, hi))
+    return boxes
+
+
+def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
+    """Centre of each sub-scene's collision box above the table top: what the vision estimate
+    of an object's points approximates, so sim and vision targets agree."""
+    rows = []
+    for lo, hi in collision_boxes(entity):
         lo[2] = max(lo[2], floor)
         hi[2] = max(hi[2], lo[2])
         rows.append((lo + hi) / 2)
