@@ -12,15 +12,33 @@ in the sim: PSL's arm starts every episode at the cube, where finger contacts ma
 own step slower than the raw task's arm in free space. `own_overhead`: the share of the PSL
 loop's time spent outside the task env's `step`/`reset` (the wrapper's bookkeeping, conditions,
 sequencing and its IK), timed inside the same run: the wrapper's cost alone.
+
+`--pixels`: the real training loop (`psl_ms.train.Workspace.train`) at the paper's settings,
+wrist camera and DrQ-v2 updates included, for ours and for the reference agent
+(github.com/facebookresearch/drqv2, a local clone given by `--ref`) swapped into the same loop
+with the same replay, one after the other in one process (the reference once with glibc's
+defaults, once with the memory setting ours makes, which isolates the agent code):
+
+    python scripts/bench_train.py --pixels --env NutAssemblyRound --ref /tmp/drqv2_ref
+
+Each run acts until updates begin (`--expl-steps` random steps, the batch filled), then
+`--steps` steps with updates, timed: steps/s, and the seconds per step in the env (simulation,
+wrist render, the PSL wrapper), acting, replay writes, replay sampling and the rest of the
+update. Ends with one JSON line.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 import time
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import torch
 
 import psl_ms  # noqa: F401
@@ -76,12 +94,159 @@ class Runner:
         return steps / elapsed
 
 
+CONF = Path(__file__).resolve().parents[1] / "psl_ms" / "conf"
+
+
+class Tally:
+    """Seconds and calls of named methods of some objects, wrapped in place."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = {}
+        self.calls: dict[str, int] = {}
+
+    def wrap(self, obj: Any, method: str, name: str) -> None:
+        call = getattr(obj, method)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return call(*args, **kwargs)
+            finally:
+                self.seconds[name] = self.seconds.get(name, 0.0) + time.perf_counter() - start
+                self.calls[name] = self.calls.get(name, 0) + 1
+
+        setattr(obj, method, timed)
+
+    def reset(self) -> None:
+        self.seconds.clear()
+        self.calls.clear()
+
+
+class ReferenceInLoop:
+    """The reference agent behind our agent's interface: batched acting, updates on batches
+    drawn from our replay (the reference samples its own the same way)."""
+
+    def __init__(self, ref: Any, batch_size: int):
+        self.ref, self.batch_size = ref, batch_size
+        self.num_expl_steps, self.update_every_steps = ref.num_expl_steps, ref.update_every_steps
+        self.device = torch.device("cpu")
+
+    def act(self, obs: torch.Tensor, step: int, eval_mode: bool) -> torch.Tensor:
+        with torch.no_grad():
+            return torch.as_tensor(np.stack([self.ref.act(o, step, eval_mode) for o in obs]))
+
+    def update(self, replay: Any, step: int) -> dict[str, float]:
+        if step % self.update_every_steps != 0:
+            return {}
+        return self.ref.update(iter([replay.sample(self.batch_size)]), step)
+
+
+
+class _Timed(Exception):
+    """Raised out of the training loop once the timed steps are done."""
+
+
+def loop_run(args: argparse.Namespace, out_dir: Path, reference: Any, reuse: bool
+             ) -> dict[str, Any]:
+    """One timed `Workspace.train` with our agent, or the reference's where given; `reuse`:
+    glibc keeps freed memory (ours sets it when built)."""
+    from hydra import compose, initialize_config_dir
+
+    from psl_ms.agents.drqv2 import reuse_freed_memory
+    from psl_ms.train import Workspace
+
+    overrides = [f"env={args.env}", "obs=wrist", f"out_dir={out_dir}", "train.torch_threads=1",
+                 f"agent.num_expl_steps={args.expl_steps}", "train.eval_every=1000000",
+                 "train.checkpoint_every=1000000", "train.episodes=1000000",
+                 "train.log_every=1000000"]
+    with initialize_config_dir(str(CONF), version_base="1.3"):
+        cfg = compose("train", overrides=overrides)
+    ws = Workspace(cfg)
+    if reference is not None:
+        drqv2, a = reference, cfg.agent
+        ref = drqv2.DrQV2Agent((9, cfg.image_size, cfg.image_size), ws.env.action_space.shape,
+                               "cpu", a.lr, a.feature_dim, a.hidden_dim, a.critic_target_tau,
+                               a.num_expl_steps, a.update_every_steps, a.stddev_schedule,
+                               a.stddev_clip, True)
+        ws.agent = ReferenceInLoop(ref, a.batch_size)
+    reuse_freed_memory(reuse)
+    tally = Tally()
+    tally.wrap(ws.env, "step", "env_step")
+    tally.wrap(ws.agent, "act", "act")
+    tally.wrap(ws.agent, "update", "update")
+    tally.wrap(ws.replay, "add", "replay_add")
+    tally.wrap(ws.replay, "sample", "replay_sample")
+    clock: dict[str, float] = {}
+    first_update = ws.agent.update
+
+    def update(replay, step):  # the clock starts at the first update and stops `steps` later
+        metrics = first_update(replay, step)
+        if "start" not in clock and metrics:
+            tally.reset()
+            clock["start"], clock["step"] = time.perf_counter(), ws.step
+        if "start" in clock and ws.step - clock["step"] >= args.steps:
+            clock["end"] = time.perf_counter()
+            raise _Timed
+        return metrics
+
+    ws.agent.update = update
+    try:
+        ws.train()
+    except _Timed:
+        pass
+    ws.env.close()
+    seconds = clock["end"] - clock["start"]
+    per_step = {k: round(v / args.steps, 4) for k, v in tally.seconds.items()}
+    per_step["update_compute"] = round(per_step.get("update", 0.0)
+                                       - per_step.get("replay_sample", 0.0), 4)
+    return {"steps_per_s": round(args.steps / seconds, 3), "seconds_per_step": per_step,
+            "updates": tally.calls.get("replay_sample", 0)}
+
+
+def loop_main(args: argparse.Namespace) -> None:
+    import tempfile
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_agent import import_reference
+
+    torch.set_num_threads(1)
+    drqv2 = import_reference(args.ref)
+    if drqv2 is None:
+        print(f"no reference at {args.ref}: measuring ours only", file=sys.stderr)
+    out: dict[str, Any] = {"env": resolve(args.env), "steps": args.steps,
+                           "threads": torch.get_num_threads(),
+                           "load_avg_1min": round(os.getloadavg()[0], 2)}
+    # The reference as it runs by default, and again with the glibc setting ours makes
+    # (`reuse_freed_memory`, process-wide): what the agent code alone gains.
+    runs = {"ours": (None, True)}
+    if drqv2:
+        runs.update(ref=(drqv2, False), ref_same_malloc=(drqv2, True))
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (reference, reuse) in runs.items():
+            out[name] = loop_run(args, Path(tmp) / name, reference, reuse)
+            print(f"{name}: {out[name]}", file=sys.stderr)
+    if drqv2:
+        for base, key in (("ref", "speedup"), ("ref_same_malloc", "speedup_same_malloc")):
+            out[key] = round(out["ours"]["steps_per_s"] / out[base]["steps_per_s"], 3)
+    out["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
+    print(json.dumps(out))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Lift")
-    parser.add_argument("--steps", type=int, default=100, help="steps per chunk")
+    parser.add_argument("--steps", type=int, default=100,
+                        help="steps per chunk; with --pixels, timed steps with updates")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--pixels", action="store_true",
+                        help="the real pixel training loop, ours against the reference agent")
+    parser.add_argument("--ref", default="/tmp/drqv2_ref", help="clone of facebookresearch/drqv2")
+    parser.add_argument("--expl-steps", type=int, default=300,
+                        help="with --pixels: random steps before updates begin")
     args = parser.parse_args()
+    if args.pixels:
+        loop_main(args)
+        return
     env_id = resolve(args.env)
     torch.set_num_threads(1)
     runners = {

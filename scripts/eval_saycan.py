@@ -2,6 +2,7 @@
 
     python scripts/eval_saycan.py --env NutAssemblyRound --episodes 50
     python scripts/eval_saycan.py --env Lift --estimates sim --mode teleport   # fast variant
+    python scripts/eval_saycan.py --env PickPlaceCan --sigma 0.025   # Table 4's noisy poses
 
 By default the Seq module is the paper's: estimates from the two global RGB-D cameras and OMPL
 AIT* against their point cloud. Plans are the task's reference plan unless `--plan llm`.
@@ -31,12 +32,15 @@ def main() -> None:
     parser.add_argument("--estimates", choices=("vision", "sim"), default="vision")
     parser.add_argument("--mode", choices=("plan", "teleport"), default="plan")
     parser.add_argument("--plan", choices=("reference", "llm"), default="reference")
+    parser.add_argument("--sigma", type=float, default=0.0,
+                        help="N(0, σ) m added to each position estimate (paper Table 4)")
     args = parser.parse_args()
 
     sequencer = OmegaConf.to_container(OmegaConf.load(CONF / "sequencer" / "default.yaml"))
     sequencer.pop("conditions", None)
     sequencer["estimates"] = args.estimates
     sequencer["motion"]["mode"] = args.mode
+    sequencer["perception"]["pose_noise_sigma"] = args.sigma
     baseline = SayCan(args.env, sequencer)
     task = baseline.task
     plan = task.reference_plan
@@ -56,7 +60,8 @@ def main() -> None:
     n = len(results)
     print(json.dumps({
         "env": task.spec_id(), "episodes": n, "estimates": args.estimates, "mode": args.mode,
-        "plan": plan, "success_rate": sum(r["success"] for r in results) / n,
+        "plan": plan, "pose_noise_sigma": args.sigma,
+        "success_rate": sum(r["success"] for r in results) / n,
         "mean_mp_time": sum(r["mp_time"] for r in results) / n,
         "sequence_failures": sum(r["sequence_failed"] for r in results),
         "seconds": round(time.perf_counter() - start, 1),

@@ -656,7 +656,8 @@ def collect_run(run: Path, root: Path, commit: str | None = None, variant: str |
 
 
 def collect_saycan(path: Path, root: Path, seed: int, variant: str | None = None) -> Path:
-    """The JSON line scripts/eval_saycan.py ends with (the last JSON line of the file)."""
+    """The JSON line scripts/eval_saycan.py ends with (the last JSON line of the file); its
+    pose noise names the variant unless `variant` is given."""
     record = None
     for line in path.read_text().splitlines():
         line = line.strip()
@@ -669,6 +670,8 @@ def collect_saycan(path: Path, root: Path, seed: int, variant: str | None = None
                 record = parsed
     if record is None:
         raise SystemExit(f"{path}: no eval_saycan.py JSON line")
+    if variant is None and record.get("pose_noise_sigma"):
+        variant = sigma_token(record["pose_noise_sigma"])
     suffix = f"-{variant}" if variant else ""
     dest = root / task_of(record["env"]) / f"saycan-{record['estimates']}-{record['mode']}{suffix}"
     dest = dest / f"seed{seed}"

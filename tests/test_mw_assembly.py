@@ -10,7 +10,6 @@ import torch
 from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
-from psl_ms.tasks import resolve
 from psl_ms.tasks.base import yaw_quaternions
 from psl_ms.tasks.names import registered, spec
 from psl_ms.tasks.oracle import Oracle
@@ -37,12 +36,6 @@ def test_registered_with_the_papers_entry(env_id):
     assert spec(env_id).plan == cls.reference_plan
     assert cls.oracle is not None
 
-
-def test_paper_names_resolve():
-    for name in ("MW-Assembly", "MWAssembly", "MWAssembly-v1", "assembly-v2"):
-        assert resolve(name) == "MWAssembly-v1"
-    for name in ("MW-Disassemble", "MWDisassemble", "Disassemble", "disassemble-v2"):
-        assert resolve(name) == "MWDisassemble-v1"
 
 @pytest.mark.render
 @pytest.mark.parametrize("env_id", TASKS)

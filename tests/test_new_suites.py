@@ -13,15 +13,6 @@ from psl_ms.tasks.oracle import Oracle
 NEW = ["MWBinPicking-v1", "ObstructedLift-v1"]
 
 
-def test_paper_names_resolve():
-    from psl_ms.tasks import resolve
-
-    for name in ("MW-Bin-Picking", "MWBinPicking", "BinPicking", "MWBinPicking-v1"):
-        assert resolve(name) == "MWBinPicking-v1"
-    for name in ("OS-Lift", "ObstructedLift", "ObstructedLift-v1"):
-        assert resolve(name) == "ObstructedLift-v1"
-
-
 # ------------------------------------------------------------------------- MW-Bin-Picking
 def test_bin_picking_success_in_the_blue_bin_only(make_env):
     env = make_env("MWBinPicking-v1")

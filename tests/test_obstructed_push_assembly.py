@@ -14,15 +14,6 @@ from psl_ms.tasks.oracle import Oracle
 NEW = ["ObstructedPush-v1", "ObstructedAssembly-v1"]
 
 
-def test_paper_names_resolve():
-    from psl_ms.tasks import resolve
-
-    for name in ("OS-Push", "ObstructedPush", "ObstructedPush-v1"):
-        assert resolve(name) == "ObstructedPush-v1"
-    for name in ("OS-Assembly", "ObstructedAssembly", "ObstructedAssembly-v1"):
-        assert resolve(name) == "ObstructedAssembly-v1"
-
-
 # ------------------------------------------------------------------------------ OS-Push
 def test_push_success_on_the_circle_only(make_env):
     env = make_env("ObstructedPush-v1")

@@ -160,3 +160,13 @@ def test_collect_a_run_without_metadata(pt, tmp_path):
     assert "0.90 (10 ep; **state** poses, teleport)" in row(section(text, "Table 1"),
                                                              "**SayCan** (psl-ms)")
     assert summary["runs"] == 2 and len(summary["plots"]) == 2
+
+    # A noisy-pose SayCan line names its own variant: Table 4's σ column.
+    line.write_text(json.dumps({
+        "env": "PickPlaceCan-v1", "episodes": 20, "estimates": "vision", "mode": "plan",
+        "plan": [], "pose_noise_sigma": 0.025, "success_rate": 0.35}) + "\n")
+    pt.main(["collect", str(line), "--results", str(results), "--seed", "0"])
+    assert (results / "PickPlaceCan" / "saycan-vision-plan-sigma0.025" / "seed0").is_dir()
+    pt.main(["--results", str(results)])
+    t4 = section((results / "TABLES.md").read_text(), "Table 4")
+    assert row(t4, "**SayCan** (psl-ms)")[2] == "0.35 (20 ep; vision poses, plan)"  # σ=0.025

@@ -203,6 +203,9 @@ def test_a_task_class_says_what_psl_needs_to_know(env_id):
     assert cls.grasp_part in ("centre", "handle")
     assert 0 < cls.grasp_offset < 0.3 and 0 < cls.place_offset < 0.3
     assert cls.oracle is not None, f"{env_id} has no oracle"
+    short = env_id.removesuffix("-v1")
+    for name in (env_id, short, cls.paper_name, *cls.aliases):
+        assert resolve(name) == env_id, name
 
 
 @pytest.mark.parametrize("entry", TASKS, ids=lambda e: e.paper_name)
