@@ -17,8 +17,10 @@ a hand-engineered skill would be:
 - turn: grasp, then turn the hand about the vertical (about the task's pivot, where the part
   swings about one) past the condition's threshold. Which way is not given: clockwise seen
   from above first, the other way when the part does not follow (a joint limit blocks it);
-- open: grasp the handle, then carry it along the joint: about the hinge (revolute) or along
-  the slide (prismatic), either way as for turn.
+- open: grasp the handle (lowering until blocked; from the front, going in as far as the Seq
+  module stopped short: a vertical bar passes between the fingers to the palm, behind the
+  pads), then carry it along the joint: about the hinge (revolute) or along the slide
+  (prismatic), either way as for turn.
 `close` has no primitive (the door's travel from its current opening is not estimated), and
 none acts with a held object (a hammer's push of a nail is tool use): such a stage is left
 undone and reported under `no_skill`.
@@ -105,22 +107,35 @@ class SayCan:
     def tcp_z(self) -> float:
         return float(self.tcp()[2])
 
-    def tcp_yaw(self) -> float:
-        """Yaw of the TCP's x axis: for a top-down hand, how far it has turned about the
-        vertical."""
+    def tcp_yaw(self, axis: int = 0) -> float:
+        """Heading of the TCP's x axis (`axis=2`: its z axis): for a top-down hand (a
+        horizontal one), how far it has turned about the vertical."""
         w, x, y, z = self.task.agent.tcp_pose.q[0].tolist()
+        if axis == 2:
+            return math.atan2(2 * (y * z - w * x), 2 * (x * z + w * y))
         return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+
+    def tcp_pointing(self) -> np.ndarray:
+        """The world direction the TCP points along (its z axis)."""
+        w, x, y, z = self.task.agent.tcp_pose.q[0].tolist()
+        return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
     def lower_until_blocked(self, patience: int = 1, max_steps: int | None = None) -> None:
         """Lower until `patience` steps in a row make less than `blocked_below` progress (the
         pick and place primitives stop at the first: the paper's figures were taken so; a
         lowering right after another motion waits for a second, as the arm's response dips
         while it turns from one direction to the other)."""
+        self.advance_until_blocked(np.array([0.0, 0.0, -1.0]), patience, max_steps)
+
+    def advance_until_blocked(self, direction: np.ndarray, patience: int = 1,
+                              max_steps: int | None = None) -> None:
+        """`lower_until_blocked` along any direction (a horizontal TCP goes in along its
+        pointing)."""
         slow = 0
         for k in range(max_steps or self.max_lower_steps):
-            before = self.tcp_z()
-            self.act((0.0, 0.0, -self.lower_step))
-            slow = slow + 1 if before - self.tcp_z() < self.blocked_below else 0
+            before = self.tcp()
+            self.act(self.lower_step * direction)
+            slow = slow + 1 if (self.tcp() - before) @ direction < self.blocked_below else 0
             if k >= self.start_steps and slow >= patience:
                 return
 
@@ -158,7 +173,10 @@ class SayCan:
         """Turn the TCP about the vertical by `angle` (rad; about `pivot`'s vertical if given,
         carrying the TCP round it) until it has, or until it is blocked; returns the angle
         turned in `angle`'s direction."""
-        sign, last, turned, slow = math.copysign(1.0, angle), self.tcp_yaw(), 0.0, 0
+        # The heading of whichever TCP axis lies nearer the horizontal: x for a top-down hand,
+        # z (its pointing) for a horizontal one.
+        axis = 2 if abs(self.tcp_pointing()[2]) < 0.7 else 0
+        sign, last, turned, slow = math.copysign(1.0, angle), self.tcp_yaw(axis), 0.0, 0
         step = step or self.turn_step
         for k in range(self.max_turn_steps):
             d = sign * min(step, abs(angle) - turned)
@@ -169,7 +187,7 @@ class SayCan:
                 delta[:2] = np.array([c * arm[0] - s * arm[1], s * arm[0] + c * arm[1]]) - arm
             before = turned
             self.act(delta, d)
-            yaw = self.tcp_yaw()
+            yaw = self.tcp_yaw(axis)
             turned += sign * _wrap(yaw - last)  # unwrapped: a turn may pass through ±π
             last = yaw
             slow = slow + 1 if turned - before < self.turn_blocked_below else 0
@@ -226,12 +244,16 @@ class SayCan:
     def open(self, region: str) -> bool:
         p = self.task.stage_params(region, "open")
         self.open_hand()
-        self.lower_until_blocked(patience=2)
+        pointing = self.tcp_pointing()
+        if abs(pointing[2]) < 0.7:  # from the front: a bar passes between the fingers, in
+            self.move_by(self.sequencer.offset("open") * pointing)  # to where it stopped short
+        else:
+            self.lower_until_blocked(patience=2)
         self.grip(CLOSED)
         if p.get("joint") == "prismatic":
             axis = np.asarray(p["hinge_axis"], dtype=np.float64)
             travel = p["threshold"] + self.push_margin
-            if self.move_by(-travel * axis) < 2 * self.blocked_below:
+            if self.move_by(-travel * axis) < travel / 2:  # the arm gives a little at a limit
                 self.move_by(travel * axis)
         else:
             hinge = p.get("hinge_point")
@@ -261,7 +283,9 @@ class SayCan:
             self.turn_by(delta - math.copysign(2 * math.pi, delta), step=free)
 
     def _turn_either_way(self, angle: float, pivot: np.ndarray | None) -> None:
-        if self.turn_by(-angle, pivot) < 2 * self.turn_blocked_below:
+        """Clockwise (seen from above) first; back the other way where the part stopped the
+        hand before half the angle (a joint limit, and what the arm gives against it)."""
+        if self.turn_by(-angle, pivot) < angle / 2:
             self.turn_by(angle, pivot)
 
     def _points(self, label: str) -> np.ndarray:

@@ -62,6 +62,10 @@ class PSLTaskEnv(BaseEnv):
     """Height (m) of a top-down TCP above the point where a grasp closes, to start from."""
     place_offset: ClassVar[float] = 0.125
     """Height (m) of the TCP above a place target (the official PSL code's 0.125)."""
+    approach: ClassVar[dict[str, tuple[float, float, float]]] = {}
+    """Labels a stage reaches other than top-down, with the horizontal world direction the TCP
+    then points along (a wall cabinet's handle, beyond a top-down reach, from the front): the
+    TCP stops `grasp_offset` short of the part, fingers closing horizontally."""
     grasp_part: ClassVar[str] = "centre"
     """Where a grasp closes: `centre` (over the object) or `handle` (the narrow end of its
     points; see `grasp_site` for the privileged one)."""

@@ -10,7 +10,8 @@ against the camera point cloud, executed through the joint controller).
 
 Targets follow the official code: a top-down TCP over the estimate with the fingers closing
 across the object's principal axis (yaw + π/2), raised by a per-task offset for grasps and by
-`place_offset` for places.
+`place_offset` for places. A part the task approaches horizontally (`PSLTaskEnv.approach`)
+gets a TCP pointing that way, the offset short of it.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.sequencing.motion.config import MotionConfig
 from psl_ms.sequencing.motion.movers import MoveOutcome, PlannedMover, TeleportMover
-from psl_ms.sequencing.motion.poses import top_down_quaternion
+from psl_ms.sequencing.motion.poses import horizontal_quaternion, top_down_quaternion
 from psl_ms.sequencing.perception import Perceiver, PerceptionConfig
 from psl_ms.settings import shipped
 from psl_ms.tasks.base import PSLTaskEnv, quaternion_yaw
@@ -199,6 +200,13 @@ class Sequencer:
             return poses, est
         est = self.estimate(label, self.motion.part(self.task))
         p = est.grasp.clone()
+        approach = self.task.approach.get(label)
+        if approach is not None:  # horizontal, stopping short of the part
+            a = torch.tensor(approach, dtype=p.dtype, device=p.device)
+            a = a / a.norm()
+            p -= self.offset(condition) * a
+            yaw = torch.atan2(a[1], a[0]).expand(len(p))
+            return [Pose.create_from_pq(p, horizontal_quaternion(yaw))] * len(turns), est
         p[:, 2] += self.offset(condition)
         closing = self._nearest_closing(est.yaw + math.pi / 2)
         return [Pose.create_from_pq(p, top_down_quaternion(closing))] * len(turns), est

@@ -191,6 +191,10 @@ class KitchenEnv(PSLTaskEnv):
     grasp_offset = 0.1
     """The Sequencer stops a top-down TCP 10 cm above the part's visible centre: clear of
     the kettle's handle and of the bars' top ends, from where the policy reaches it."""
+    approach = {"rightmost vertical bar": (1.0, 0.0, 0.0),
+                "hinge cabinet door handle": (1.0, 0.0, 0.0)}
+    """The wall cabinets' handles are reached from the front, 10 cm short, fingers closing
+    across the bar: 10 cm above them, top-down, is out of the Panda's reach."""
 
     # --------------------------------------------------------------------- metadata
     @classmethod

@@ -32,7 +32,7 @@ motion:
   grasp_offset: null           # m TCP above the point where a grasp closes
   place_offset: null           # m TCP above a place target
   grasp_part: null             # centre (over the estimate) | handle (the narrow end of its points)
-  grasp_approach: 0.06         # m, a planned grasp stops this far above, target an obstacle, then descends
+  grasp_approach: 0.06         # m, a planned grasp stops this far short (above, top-down), target an obstacle, then goes in
   level_carry: true            # a held object goes up, across, down with the hand upright; AIT*
                                # for what that cannot reach (joint paths tilt the hand: a box swings)
   level_heights: [0.0, 0.05, 0.10]  # m above the higher end, tried in turn

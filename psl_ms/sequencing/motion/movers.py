@@ -24,6 +24,7 @@ import torch
 from mani_skill.utils.structs.pose import Pose, to_sapien_pose
 
 from psl_ms.sequencing.motion.config import MotionConfig
+from psl_ms.sequencing.motion.poses import tcp_z_axis
 
 if TYPE_CHECKING:  # the planning stack (FCL hulls, OMPL) loads only for a planned mover
     from psl_ms.sequencing.motion.mover import PlanResult
@@ -51,6 +52,7 @@ class TeleportMover:
     """Levenberg–Marquardt steps of the batched IK (ManiSkill's GPU path takes one per call)."""
     IK_TOLERANCE = (0.005, 0.05)
     """m and rad: a batched IK solution counts as reaching its target within these."""
+    SPARE_SEEDS = 8
 
     def __init__(self, task, cfg: MotionConfig | None = None):
         self.task = task
@@ -59,6 +61,13 @@ class TeleportMover:
         self.arm_joints = len(task.agent.arm_joint_names)
         self.limits = task.agent.robot.get_qlimits()[0, : self.arm_joints].to(task.device)
         self.rest_qpos = task.agent.robot.get_qpos()[:1, : self.arm_joints].clone()
+        # Fixed seeds spread over the joint ranges, tried where the current joints and the rest
+        # pose both fail: the local IK does not find a reach far from both (a wall cabinet's
+        # handle from the front).
+        lo, hi = self.limits[:, 0].cpu(), self.limits[:, 1].cpu()
+        spread = torch.rand((self.SPARE_SEEDS, self.arm_joints),
+                            generator=torch.Generator().manual_seed(0))
+        self.spare_seeds = (lo + spread * (hi - lo)).to(task.device)
 
     def move(self, targets: Pose, env_idx: torch.Tensor, held: str | None = None,
              **_) -> MoveOutcome:
@@ -72,7 +81,8 @@ class TeleportMover:
     def solve_ik(self, target: Pose, env_idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Arm joint targets (n, 7) for the envs' TCP targets and whether each is valid (inside
         the joint limits, pose reached). SAPIEN's Pinocchio returns out-of-limit solutions about
-        a third of the time: those are retried from the rest pose, then rejected."""
+        a third of the time: those are retried from the rest pose and the spare seeds, then
+        rejected."""
         if self.kinematics.use_gpu_ik:
             return self._solve_ik_batched(target, env_idx)
         task = self.task
@@ -82,7 +92,8 @@ class TeleportMover:
         ok = torch.zeros(len(env_idx), dtype=torch.bool, device=task.device)
         for row, i in enumerate(env_idx.tolist()):
             goal = _relative(base, target, i)
-            for seed in (qpos[i : i + 1], self.rest_qpos.to(task.device)):
+            for seed in (qpos[i : i + 1], self.rest_qpos.to(task.device),
+                         *self.spare_seeds.split(1)):
                 q = self._ik_one(goal, seed)
                 if q is not None and bool(self._in_limits(q)):
                     out[row], ok[row] = q, True
@@ -101,9 +112,9 @@ class TeleportMover:
 
     def _solve_ik_batched(self, target: Pose, env_idx: torch.Tensor
                           ) -> tuple[torch.Tensor, torch.Tensor]:
-        """`solve_ik` for ManiSkill's GPU kinematics: every env at once, from the current joints
-        then from the rest pose; a solution must reach its target (forward kinematics) within
-        `IK_TOLERANCE` and stay inside the limits."""
+        """`solve_ik` for ManiSkill's GPU kinematics: every env at once, from the current joints,
+        the rest pose, then the spare seeds; a solution must reach its target (forward
+        kinematics) within `IK_TOLERANCE` and stay inside the limits."""
         task, kin, arm = self.task, self.kinematics, self.arm_joints
         robot = task.agent.robot
         goal = (Pose.create(robot.pose.raw_pose[env_idx]).inv()
@@ -111,7 +122,11 @@ class TeleportMover:
         current = robot.get_qpos()[env_idx].clone()
         out, ok = current[:, :arm].clone(), torch.zeros(len(env_idx), dtype=torch.bool,
                                                        device=current.device)
-        for seed in (current[:, :arm], self.rest_qpos.to(current).expand(len(env_idx), -1)):
+        n = len(env_idx)
+        for seed in (current[:, :arm], self.rest_qpos.to(current).expand(n, -1),
+                     *(s.to(current).expand(n, -1) for s in self.spare_seeds.split(1))):
+            if ok.all():
+                break
             q = current.clone()
             q[:, :arm] = seed
             for _ in range(self.IK_STEPS):
@@ -199,9 +214,9 @@ class PlannedMover:
             target = targets.raw_pose[i].cpu().numpy()
             free = [region] if region is not None and condition != "place" else []
             result = None
-            if free and self.cfg.grasp_approach > 0:  # above the target, the target an obstacle
-                above = target.copy()
-                above[2] += self.cfg.grasp_approach
+            if free and self.cfg.grasp_approach > 0:  # short of the target (above it for a
+                above = target.copy()                  # top-down TCP), the target an obstacle
+                above[:3] -= self.cfg.grasp_approach * tcp_z_axis(target[3:])
                 result = self._plan_and_run(i, scene, above, [], carried, [])
             first = result if result is not None and result.success else None
             allowed = list(task.vocabulary[region]) if region is not None else []

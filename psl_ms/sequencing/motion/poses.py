@@ -1,5 +1,5 @@
-"""The one builder of top-down TCP poses in psl_ms (the tasks' oracles keep their own copy in
-`tasks/oracle.py`: tasks do not import the pipeline).
+"""The one builder of TCP target poses in psl_ms, top-down and horizontal (the tasks' oracles
+keep their own copy in `tasks/oracle.py`: tasks do not import the pipeline).
 
 A top-down TCP points straight down (TCP z = world −z) with the fingers closing along a world
 yaw (TCP y = (cos yaw, sin yaw, 0)): the rotation Rz(yaw + π/2)·Rx(π). At closing yaw −π/2 this
@@ -26,6 +26,21 @@ def top_down_quaternion(closing_yaw):
     half = (np.asarray(closing_yaw, dtype=np.float64) + math.pi / 2) / 2
     zero = np.zeros_like(half)
     return np.stack([zero, np.cos(half), np.sin(half), zero], -1)
+
+
+def horizontal_quaternion(approach_yaw: torch.Tensor) -> torch.Tensor:
+    """wxyz TCP orientations (..., 4) pointing horizontally along `approach_yaw` (TCP z =
+    (cos a, sin a, 0)) with the fingers closing horizontally across it (TCP y = (−sin a, cos a,
+    0)): Rz(a)·Ry(π/2), the oracles' front grasp of a vertical bar."""
+    half = approach_yaw / 2
+    c, s = torch.cos(half) * math.sqrt(0.5), torch.sin(half) * math.sqrt(0.5)
+    return torch.stack([c, -s, c, s], -1)
+
+
+def tcp_z_axis(quaternion: np.ndarray) -> np.ndarray:
+    """The world direction a wxyz TCP orientation points along (its z axis)."""
+    w, x, y, z = np.asarray(quaternion, dtype=np.float64)
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
 
 def top_down_pose(position, closing_yaw: float) -> np.ndarray:
