@@ -181,6 +181,29 @@ def test_an_oracle_solves_its_task(make_env):
     assert Oracle.for_env(env).run(seed=0)["success"]
 
 
+def test_the_seq_module_reaches_every_stage_of_ms10(make_env):
+    """Teleported to each of MS-10's stage targets in turn (simulator estimates): every one is
+    within the arm's reach, the wall cabinets' handles from the front (TCP pointing into the
+    cabinet, `grasp_offset` short of the bar), the rest top-down."""
+    from psl_ms.sequencing.sequencer import Sequencer
+
+    env = make_env("KitchenMS10-v1", obs_mode="none", control_mode="pd_ee_delta_pose")
+    task = env.unwrapped
+    env.reset(seed=0)
+    seq = Sequencer(task, {"estimates": "sim", "motion": {"mode": "teleport"}})
+    for region, condition in task.reference_plan:
+        out = seq.move_to(region, condition, torch.tensor([0]))
+        assert bool(out.reached[0]), (region, out.reason)
+        rot = Pose.create(task.agent.tcp_pose.raw_pose).to_transformation_matrix()[0, :3, :3]
+        pointing, tcp = rot[:, 2], task.agent.tcp_pose.p[0]
+        target = seq.estimate(region).position[0]
+        if region in task.approach:
+            assert torch.allclose(pointing, torch.tensor([1.0, 0.0, 0.0]), atol=0.02)
+            assert abs(float(target[0] - tcp[0]) - task.grasp_offset) < 0.01
+        else:
+            assert float(pointing[2]) < -0.99
+
+
 # ------------------------------------------------------------------------ PSL episode
 def test_psl_env_runs_ms10s_ten_stages_in_order():
     """PSLEnv (teleport sequencing, sim conditions) with scripted actions: the robot holds

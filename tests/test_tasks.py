@@ -201,6 +201,7 @@ def test_a_task_class_says_what_psl_needs_to_know(env_id):
     assert {region for region, _ in cls.reference_plan} <= set(cls.labels)
     assert {c for _, c in cls.reference_plan} <= set(DEFAULTS)
     assert cls.grasp_part in ("centre", "handle")
+    assert all(len(a) == 3 and a[2] == 0 and any(a[:2]) for a in cls.approach.values())
     assert 0 < cls.grasp_offset < 0.3 and 0 < cls.place_offset < 0.3
     assert cls.oracle is not None, f"{env_id} has no oracle"
     short = env_id.removesuffix("-v1")
