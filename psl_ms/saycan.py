@@ -43,6 +43,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from psl_ms.sequencing.motion.poses import tcp_z_axis
 from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, collision_boxes
 from psl_ms.tasks import resolve
 
@@ -117,25 +118,18 @@ class SayCan:
 
     def tcp_pointing(self) -> np.ndarray:
         """The world direction the TCP points along (its z axis)."""
-        w, x, y, z = self.task.agent.tcp_pose.q[0].tolist()
-        return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+        return tcp_z_axis(self.task.agent.tcp_pose.q[0].cpu().numpy())
 
     def lower_until_blocked(self, patience: int = 1, max_steps: int | None = None) -> None:
         """Lower until `patience` steps in a row make less than `blocked_below` progress (the
         pick and place primitives stop at the first: the paper's figures were taken so; a
         lowering right after another motion waits for a second, as the arm's response dips
         while it turns from one direction to the other)."""
-        self.advance_until_blocked(np.array([0.0, 0.0, -1.0]), patience, max_steps)
-
-    def advance_until_blocked(self, direction: np.ndarray, patience: int = 1,
-                              max_steps: int | None = None) -> None:
-        """`lower_until_blocked` along any direction (a horizontal TCP goes in along its
-        pointing)."""
         slow = 0
         for k in range(max_steps or self.max_lower_steps):
-            before = self.tcp()
-            self.act(self.lower_step * direction)
-            slow = slow + 1 if (self.tcp() - before) @ direction < self.blocked_below else 0
+            before = self.tcp_z()
+            self.act((0.0, 0.0, -self.lower_step))
+            slow = slow + 1 if before - self.tcp_z() < self.blocked_below else 0
             if k >= self.start_steps and slow >= patience:
                 return
 

@@ -44,7 +44,17 @@ def test_stages_without_a_skill_are_reported_not_run():
     try:
         out = baseline.run((("microwave door handle", "close"),), seed=0)
         assert out["no_skill"] == ["close microwave door handle"] and not out["success"]
+    finally:
+        baseline.close()
+
+
+@pytest.mark.parametrize("env", ["KitchenMicrowave", "KitchenSlide", "KitchenKettle"])
+def test_opens_and_pushes_do_their_element(env):
+    """The microwave door by its handle from above, the slide cabinet's bar from the front
+    (`approach`), the kettle pushed onto the back burner."""
+    baseline = SayCan(env, SIM)
+    try:
         out = baseline.run(baseline.task.reference_plan, seed=0)
-        assert out["no_skill"] == [] and out["success"]  # the door opens by its handle
+        assert out["no_skill"] == [] and out["sequence_failed"] == 0 and out["success"]
     finally:
         baseline.close()
