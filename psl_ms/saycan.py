@@ -315,8 +315,11 @@ class SayCan:
                   or not getattr(self, condition)(region)):
                 skipped.append(f"{condition} {region}")
         info = self.task.evaluate()
+        holds = sorted(k for k, v in info.items()  # how far a chain got: its stage booleans
+                       if k != "success" and v.dtype == torch.bool and bool(v[0]))
         return {"success": bool(info["success"][0]), "steps": self.steps, "mp_time": mp_time,
-                "sequence_failed": failures, "failures": reasons, "no_skill": skipped}
+                "sequence_failed": failures, "failures": reasons, "no_skill": skipped,
+                "holds": holds}
 
     def close(self) -> None:
         self.env.close()

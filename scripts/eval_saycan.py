@@ -6,7 +6,8 @@
 
 By default the Seq module is the paper's: estimates from the two global RGB-D cameras and OMPL
 AIT* against their point cloud. Plans are the task's reference plan unless `--plan llm`.
-Ends with one JSON line including `success_rate`.
+Ends with one JSON line including `success_rate` and `holds`: in how many episodes each of the
+task's booleans (`evaluate()`: a chain's elements done, an object grasped) held at the end.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -64,6 +66,7 @@ def main() -> None:
         "success_rate": sum(r["success"] for r in results) / n,
         "mean_mp_time": sum(r["mp_time"] for r in results) / n,
         "sequence_failures": sum(r["sequence_failed"] for r in results),
+        "holds": dict(sorted(Counter(k for r in results for k in r["holds"]).items())),
         "seconds": round(time.perf_counter() - start, 1),
     }))
 
