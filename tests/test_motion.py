@@ -357,3 +357,15 @@ def test_teleport_and_empty_cloud(pick_cube, model):
     far = Pose.create_from_pq(torch.tensor([[2.0, 0.0, 0.2]]), target.q)
     out = tele.move(far, torch.tensor([0]))
     assert not out.reached.any() and out.reason == ["ik_failed"]
+
+
+def test_a_reach_under_a_shelf_moves_towards_the_base(mover):
+    """A top-down goal whose wrist meets a shelf above it, which lifting only makes worse, is
+    moved horizontally towards the robot until the wrist is out from under it."""
+    shelf = grid((0.56, 0.8), (-0.25, 0.25), (0.42, 0.46), 0.0075)
+    mover.set_scene(np.concatenate([TABLE, shelf]))
+    start = mover.ik.solve(top_down_pose([0.3, 0.0, 0.2], REST_CLOSING), REST_QPOS)[0]
+    out, goal = mover.plan(start, top_down_pose([0.6, 0.0, 0.15], REST_CLOSING))
+    assert out.success and out.fallback == "toward_base", out
+    assert 0.5 <= goal.target[0, 3] < 0.6 and abs(goal.target[1, 3]) < 1e-6
+    assert goal.target[2, 3] == pytest.approx(0.15) and mover.checker.valid_one(goal.q)

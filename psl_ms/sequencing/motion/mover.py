@@ -10,8 +10,10 @@ Fallbacks, in the order tried:
 - `exact_approach`: the spheres reject the goal but the simulator's hulls (FCL) accept it, as
   for grasps close to the table: plan to a point backed off along the approach, then take the last
   straight stretch checked exactly;
-- `backoff` / `lift`: the goal itself collides: move the target back along the approach axis, then
-  up, in `backoff_step`s up to `backoff_max` (what the official code does);
+- `backoff` / `lift` / `toward_base`: the goal itself collides: move the target back along the
+  approach axis, then up (what the official code does), then horizontally towards the robot (a
+  top-down reach whose wrist runs into a wall cabinet above), in `backoff_step`s up to
+  `backoff_max`;
 - `exact_depart` / `start_lift`: the spheres reject the start (e.g. just after a grasp, close to
   the table): lift the TCP straight up until they accept it, and plan from there; `exact_depart`
   when FCL finds the start and the lift free, `start_lift` when the start truly touches something.
@@ -179,6 +181,9 @@ class Mover:
         directions = [("backoff", back)]
         if abs(back @ [0.0, 0.0, 1.0]) < 0.99:
             directions.append(("lift", np.array([0.0, 0.0, 1.0])))
+        inward = np.r_[-target[:2, 3], 0.0]  # towards the base: the wrist out from under a
+        if np.linalg.norm(inward) > 1e-6:      # cabinet that a top-down reach runs into
+            directions.append(("toward_base", inward / np.linalg.norm(inward)))
         for name, direction in directions:
             for k in steps:
                 shifted = target.copy()
