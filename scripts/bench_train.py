@@ -16,15 +16,16 @@ sequencing and its IK), timed inside the same run: the wrapper's cost alone.
 `--pixels`: the real training loop (`psl_ms.train.Workspace.train`) at the paper's settings,
 wrist camera and DrQ-v2 updates included, for ours and for the reference agent
 (github.com/facebookresearch/drqv2, a local clone given by `--ref`) swapped into the same loop
-with the same replay, one after the other in one process (the reference once with glibc's
-defaults, once with the memory setting ours makes, which isolates the agent code):
+with the same replay, in one process (the reference once with glibc's defaults, once with the
+memory setting ours makes, which isolates the agent code):
 
-    python scripts/bench_train.py --pixels --env NutAssemblyRound --ref /tmp/drqv2_ref
+    python scripts/bench_train.py --pixels --env NutAssemblyRound --steps 10 --rounds 3
 
-Each run acts until updates begin (`--expl-steps` random steps, the batch filled), then
-`--steps` steps with updates, timed: steps/s, and the seconds per step in the env (simulation,
-wrist render, the PSL wrapper), acting, replay writes, replay sampling and the rest of the
-update. Ends with one JSON line.
+Each loop acts until updates begin (`--expl-steps` random steps, the batch filled), then the
+three run `--rounds` alternating chunks of `--steps` steps with updates, timed: steps/s (the
+speed-up is the median of the rounds' ratios), and the seconds per step in the env
+(simulation, wrist render, the PSL wrapper), acting, replay writes, replay sampling and the
+rest of the update. Ends with one JSON line.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -146,61 +148,75 @@ class _Timed(Exception):
     """Raised out of the training loop once the timed steps are done."""
 
 
-def loop_run(args: argparse.Namespace, out_dir: Path, reference: Any, reuse: bool
-             ) -> dict[str, Any]:
-    """One timed `Workspace.train` with our agent, or the reference's where given; `reuse`:
-    glibc keeps freed memory (ours sets it when built)."""
-    from hydra import compose, initialize_config_dir
+class LoopRun:
+    """One `Workspace` at the paper's pixel settings with our agent, or the reference's where
+    given, timed in chunks of its own `train` loop; `reuse`: glibc keeps freed memory (ours
+    sets it when built; process-wide, so it is set again before each chunk)."""
 
-    from psl_ms.agents.drqv2 import reuse_freed_memory
-    from psl_ms.train import Workspace
+    def __init__(self, args: argparse.Namespace, out_dir: Path, reference: Any, reuse: bool):
+        from hydra import compose, initialize_config_dir
 
-    overrides = [f"env={args.env}", "obs=wrist", f"out_dir={out_dir}", "train.torch_threads=1",
-                 f"agent.num_expl_steps={args.expl_steps}", "train.eval_every=1000000",
-                 "train.checkpoint_every=1000000", "train.episodes=1000000",
-                 "train.log_every=1000000"]
-    with initialize_config_dir(str(CONF), version_base="1.3"):
-        cfg = compose("train", overrides=overrides)
-    ws = Workspace(cfg)
-    if reference is not None:
-        drqv2, a = reference, cfg.agent
-        ref = drqv2.DrQV2Agent((9, cfg.image_size, cfg.image_size), ws.env.action_space.shape,
-                               "cpu", a.lr, a.feature_dim, a.hidden_dim, a.critic_target_tau,
-                               a.num_expl_steps, a.update_every_steps, a.stddev_schedule,
-                               a.stddev_clip, True)
-        ws.agent = ReferenceInLoop(ref, a.batch_size)
-    reuse_freed_memory(reuse)
-    tally = Tally()
-    tally.wrap(ws.env, "step", "env_step")
-    tally.wrap(ws.agent, "act", "act")
-    tally.wrap(ws.agent, "update", "update")
-    tally.wrap(ws.replay, "add", "replay_add")
-    tally.wrap(ws.replay, "sample", "replay_sample")
-    clock: dict[str, float] = {}
-    first_update = ws.agent.update
+        from psl_ms.train import Workspace
 
-    def update(replay, step):  # the clock starts at the first update and stops `steps` later
-        metrics = first_update(replay, step)
-        if "start" not in clock and metrics:
-            tally.reset()
-            clock["start"], clock["step"] = time.perf_counter(), ws.step
-        if "start" in clock and ws.step - clock["step"] >= args.steps:
-            clock["end"] = time.perf_counter()
-            raise _Timed
-        return metrics
+        overrides = [f"env={args.env}", "obs=wrist", f"out_dir={out_dir}",
+                     "train.torch_threads=1", f"agent.num_expl_steps={args.expl_steps}",
+                     "train.eval_every=1000000", "train.checkpoint_every=1000000",
+                     "train.episodes=1000000", "train.log_every=1000000"]
+        with initialize_config_dir(str(CONF), version_base="1.3"):
+            cfg = compose("train", overrides=overrides)
+        self.ws = ws = Workspace(cfg)
+        if reference is not None:
+            a = cfg.agent
+            ref = reference.DrQV2Agent(
+                (9, cfg.image_size, cfg.image_size), ws.env.action_space.shape, "cpu", a.lr,
+                a.feature_dim, a.hidden_dim, a.critic_target_tau, a.num_expl_steps,
+                a.update_every_steps, a.stddev_schedule, a.stddev_clip, True)
+            ws.agent = ReferenceInLoop(ref, a.batch_size)
+        self.reuse, self.tally, self.seconds, self.steps = reuse, Tally(), 0.0, 0
+        for method, name in (("step", "env_step"), ("act", "act"), ("update", "update")):
+            self.tally.wrap(ws.env if method == "step" else ws.agent, method, name)
+        self.tally.wrap(ws.replay, "add", "replay_add")
+        self.tally.wrap(ws.replay, "sample", "replay_sample")
+        self.clock: dict[str, float] = {}
+        self.want = 0
+        inner = ws.agent.update
 
-    ws.agent.update = update
-    try:
-        ws.train()
-    except _Timed:
-        pass
-    ws.env.close()
-    seconds = clock["end"] - clock["start"]
-    per_step = {k: round(v / args.steps, 4) for k, v in tally.seconds.items()}
-    per_step["update_compute"] = round(per_step.get("update", 0.0)
-                                       - per_step.get("replay_sample", 0.0), 4)
-    return {"steps_per_s": round(args.steps / seconds, 3), "seconds_per_step": per_step,
-            "updates": tally.calls.get("replay_sample", 0)}
+        def update(replay, step):  # the clock runs from an update on, for `want` steps
+            metrics = inner(replay, step)
+            if "start" not in self.clock and metrics:
+                self.clock.update(start=time.perf_counter(), step=ws.step)
+            if "start" in self.clock and ws.step - self.clock["step"] >= self.want:
+                self.clock["end"] = time.perf_counter()
+                raise _Timed
+            return metrics
+
+        ws.agent.update = update
+
+    def chunk(self, steps: int) -> float:
+        """Run the loop until `steps` more steps with updates are done (the first chunk acts
+        until updates begin first, untimed); returns their steps/s."""
+        from psl_ms.agents.drqv2 import reuse_freed_memory
+
+        reuse_freed_memory(self.reuse)
+        self.clock.clear()
+        self.want = steps
+        try:
+            self.ws.train()
+        except _Timed:
+            pass
+        elapsed = self.clock["end"] - self.clock["start"]
+        self.seconds += elapsed
+        self.steps += steps
+        return steps / elapsed
+
+    def result(self, rates: list[float]) -> dict[str, Any]:
+        self.ws.env.close()
+        per_step = {k: round(v / self.steps, 4) for k, v in self.tally.seconds.items()}
+        per_step["update_compute"] = round(per_step.get("update", 0.0)
+                                           - per_step.get("replay_sample", 0.0), 4)
+        return {"steps_per_s": round(self.steps / self.seconds, 3),
+                "round_steps_per_s": [round(r, 3) for r in rates],
+                "seconds_per_step": per_step, "updates": self.tally.calls.get("replay_sample", 0)}
 
 
 def loop_main(args: argparse.Namespace) -> None:
@@ -213,21 +229,33 @@ def loop_main(args: argparse.Namespace) -> None:
     drqv2 = import_reference(args.ref)
     if drqv2 is None:
         print(f"no reference at {args.ref}: measuring ours only", file=sys.stderr)
-    out: dict[str, Any] = {"env": resolve(args.env), "steps": args.steps,
-                           "threads": torch.get_num_threads(),
+    out: dict[str, Any] = {"env": resolve(args.env), "steps": args.steps * args.rounds,
+                           "rounds": args.rounds, "threads": torch.get_num_threads(),
                            "load_avg_1min": round(os.getloadavg()[0], 2)}
     # The reference as it runs by default, and again with the glibc setting ours makes
-    # (`reuse_freed_memory`, process-wide): what the agent code alone gains.
+    # (`reuse_freed_memory`): what the agent code alone gains. Rounds alternate the three, so
+    # that load from other processes falls on all alike.
     runs = {"ours": (None, True)}
     if drqv2:
         runs.update(ref=(drqv2, False), ref_same_malloc=(drqv2, True))
     with tempfile.TemporaryDirectory() as tmp:
-        for name, (reference, reuse) in runs.items():
-            out[name] = loop_run(args, Path(tmp) / name, reference, reuse)
+        loops = {name: LoopRun(args, Path(tmp) / name, reference, reuse)
+                 for name, (reference, reuse) in runs.items()}
+        for loop in loops.values():  # act until updates begin, then one untimed chunk
+            loop.chunk(2)
+            loop.tally.reset()
+            loop.seconds, loop.steps = 0.0, 0
+        rates: dict[str, list[float]] = {name: [] for name in loops}
+        for _ in range(args.rounds):
+            for name, loop in loops.items():
+                rates[name].append(loop.chunk(args.steps))
+        for name, loop in loops.items():
+            out[name] = loop.result(rates[name])
             print(f"{name}: {out[name]}", file=sys.stderr)
     if drqv2:
         for base, key in (("ref", "speedup"), ("ref_same_malloc", "speedup_same_malloc")):
-            out[key] = round(out["ours"]["steps_per_s"] / out[base]["steps_per_s"], 3)
+            out[key] = round(statistics.median(
+                o / r for o, r in zip(rates["ours"], rates[base], strict=True)), 3)
     out["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(out))
 
