@@ -189,7 +189,7 @@ reward_mode: normalized_dense
 e2e_horizon: null
 after_success: continue
 train:
-  episodes: 5000
+  episodes: 180
   eval_every: 50
   eval_episodes: 10
   checkpoint_every: 100
@@ -197,5 +197,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCan/e2e-state/seed1

@@ -132,6 +132,9 @@ sequencer:
       zero_angle: null
       zero_qpos: null
       joint_label: null
+      min_anisotropy: 0.5
+      min_visible_fraction: 0.35
+      pivot: null
   stage_params: {}
 planner:
   backend: auto
@@ -194,5 +197,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCan/psl-state-continue/seed1
