@@ -46,6 +46,7 @@ import torch
 from psl_ms.sequencing.motion.poses import tcp_z_axis
 from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, collision_boxes
 from psl_ms.tasks import resolve
+from psl_ms.tasks.base import quaternion_yaw
 
 OPEN, CLOSED = 1.0, -1.0
 
@@ -111,10 +112,10 @@ class SayCan:
     def tcp_yaw(self, axis: int = 0) -> float:
         """Heading of the TCP's x axis (`axis=2`: its z axis): for a top-down hand (a
         horizontal one), how far it has turned about the vertical."""
-        w, x, y, z = self.task.agent.tcp_pose.q[0].tolist()
         if axis == 2:
-            return math.atan2(2 * (y * z - w * x), 2 * (x * z + w * y))
-        return math.atan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
+            pointing = self.tcp_pointing()
+            return math.atan2(pointing[1], pointing[0])
+        return float(quaternion_yaw(self.task.agent.tcp_pose.q[0]))
 
     def tcp_pointing(self) -> np.ndarray:
         """The world direction the TCP points along (its z axis)."""
@@ -246,9 +247,7 @@ class SayCan:
         self.grip(CLOSED)
         if p.get("joint") == "prismatic":
             axis = np.asarray(p["hinge_axis"], dtype=np.float64)
-            travel = p["threshold"] + self.push_margin
-            if self.move_by(-travel * axis) < travel / 2:  # the arm gives a little at a limit
-                self.move_by(travel * axis)
+            _either_way(lambda t: self.move_by(t * axis), p["threshold"] + self.push_margin)
         else:
             hinge = p.get("hinge_point")
             self._turn_either_way(p["threshold"] + self.turn_margin,
@@ -277,10 +276,8 @@ class SayCan:
             self.turn_by(delta - math.copysign(2 * math.pi, delta), step=free)
 
     def _turn_either_way(self, angle: float, pivot: np.ndarray | None) -> None:
-        """Clockwise (seen from above) first; back the other way where the part stopped the
-        hand before half the angle (a joint limit, and what the arm gives against it)."""
-        if self.turn_by(-angle, pivot) < angle / 2:
-            self.turn_by(angle, pivot)
+        """Clockwise (seen from above) first, then as `_either_way`."""
+        _either_way(lambda a: self.turn_by(a, pivot), angle)
 
     def _points(self, label: str) -> np.ndarray:
         """The label's points as the Seq module sees them: from the cameras with vision
@@ -323,6 +320,13 @@ class SayCan:
 
     def close(self) -> None:
         self.env.close()
+
+
+def _either_way(move, amount: float) -> None:
+    """`move(-amount)`, then `move(amount)` where the part stopped the hand before half of it
+    (a joint limit, and what the arm gives against it); `move` returns how far it got."""
+    if move(-amount) < amount / 2:
+        move(amount)
 
 
 def _wrap(angle: float) -> float:

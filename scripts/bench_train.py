@@ -47,55 +47,6 @@ import psl_ms  # noqa: F401
 from psl_ms.env import PSLEnv
 from psl_ms.tasks import resolve
 
-
-class Timed:
-    """Accumulates the seconds spent in an env's step and reset."""
-
-    def __init__(self, env):
-        self.seconds = 0.0
-        env.step, env.reset = self._timed(env.step), self._timed(env.reset)
-
-    def _timed(self, call):
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return call(*args, **kwargs)
-            finally:
-                self.seconds += time.perf_counter() - start
-
-        return timed
-
-
-class Runner:
-    """One env stepped with random actions in chunks; resets where an episode ends (the raw
-    task every 25 steps, a PSL stage's horizon)."""
-
-    def __init__(self, env, psl: bool):
-        self.env, self.psl, self.i = env, psl, 0
-        self.seconds = 0.0  # total time in chunks
-        self.inner = Timed(env.task_env) if psl else None
-        env.reset(seed=0)
-
-    def chunk(self, steps: int) -> float:
-        """Steps/s over the next `steps` steps."""
-        space = self.env.action_space
-        start = time.perf_counter()
-        for _ in range(steps):
-            self.i += 1
-            action = space.sample()
-            if self.psl:
-                _, _, terminated, truncated, _ = self.env.step(torch.as_tensor(action))
-                done = bool((terminated | truncated).any())
-            else:
-                self.env.step(action)
-                done = self.i % 25 == 0
-            if done:
-                self.env.reset(seed=self.i)
-        elapsed = time.perf_counter() - start
-        self.seconds += elapsed
-        return steps / elapsed
-
-
 CONF = Path(__file__).resolve().parents[1] / "psl_ms" / "conf"
 
 
@@ -124,6 +75,40 @@ class Tally:
         self.calls.clear()
 
 
+class Runner:
+    """One env stepped with random actions in chunks; resets where an episode ends (the raw
+    task every 25 steps, a PSL stage's horizon)."""
+
+    def __init__(self, env, psl: bool):
+        self.env, self.psl, self.i = env, psl, 0
+        self.seconds = 0.0  # total time in chunks
+        self.inner = None
+        if psl:  # the task env's own step and reset, inside the wrapper's
+            self.inner = Tally()
+            self.inner.wrap(env.task_env, "step", "task_env")
+            self.inner.wrap(env.task_env, "reset", "task_env")
+        env.reset(seed=0)
+
+    def chunk(self, steps: int) -> float:
+        """Steps/s over the next `steps` steps."""
+        space = self.env.action_space
+        start = time.perf_counter()
+        for _ in range(steps):
+            self.i += 1
+            action = space.sample()
+            if self.psl:
+                _, _, terminated, truncated, _ = self.env.step(torch.as_tensor(action))
+                done = bool((terminated | truncated).any())
+            else:
+                self.env.step(action)
+                done = self.i % 25 == 0
+            if done:
+                self.env.reset(seed=self.i)
+        elapsed = time.perf_counter() - start
+        self.seconds += elapsed
+        return steps / elapsed
+
+
 class ReferenceInLoop:
     """The reference agent behind our agent's interface: batched acting, updates on batches
     drawn from our replay (the reference samples its own the same way)."""
@@ -141,7 +126,6 @@ class ReferenceInLoop:
         if step % self.update_every_steps != 0:
             return {}
         return self.ref.update(iter([replay.sample(self.batch_size)]), step)
-
 
 
 class _Timed(Exception):
@@ -173,10 +157,10 @@ class LoopRun:
                 a.update_every_steps, a.stddev_schedule, a.stddev_clip, True)
             ws.agent = ReferenceInLoop(ref, a.batch_size)
         self.reuse, self.tally, self.seconds, self.steps = reuse, Tally(), 0.0, 0
-        for method, name in (("step", "env_step"), ("act", "act"), ("update", "update")):
-            self.tally.wrap(ws.env if method == "step" else ws.agent, method, name)
-        self.tally.wrap(ws.replay, "add", "replay_add")
-        self.tally.wrap(ws.replay, "sample", "replay_sample")
+        for obj, method, name in ((ws.env, "step", "env_step"), (ws.agent, "act", "act"),
+                                  (ws.agent, "update", "update"), (ws.replay, "add", "replay_add"),
+                                  (ws.replay, "sample", "replay_sample")):
+            self.tally.wrap(obj, method, name)
         self.clock: dict[str, float] = {}
         self.want = 0
         inner = ws.agent.update
@@ -291,7 +275,7 @@ def main() -> None:
         r.chunk(25)  # warm-up
         r.seconds = 0.0
         if r.inner is not None:
-            r.inner.seconds = 0.0
+            r.inner.reset()
     rates = {k: [] for k in runners}
     for _ in range(args.rounds):  # interleaved: a busy machine slows all three alike
         for k, r in runners.items():
@@ -306,9 +290,11 @@ def main() -> None:
         "psl_timeout_only_sps": round(total["timeout_only"], 1),
         "overhead": round(1 - total["psl"] / total["raw"], 3),
         "overhead_timeout_only": round(1 - total["timeout_only"] / total["raw"], 3),
-        "own_overhead": round(1 - runners["psl"].inner.seconds / runners["psl"].seconds, 3),
+        "own_overhead": round(
+            1 - runners["psl"].inner.seconds["task_env"] / runners["psl"].seconds, 3),
         "own_overhead_timeout_only": round(
-            1 - runners["timeout_only"].inner.seconds / runners["timeout_only"].seconds, 3),
+            1 - runners["timeout_only"].inner.seconds["task_env"]
+            / runners["timeout_only"].seconds, 3),
         "round_sps": {k: [round(min(v), 1), round(max(v), 1)] for k, v in rates.items()},
     }))
 
