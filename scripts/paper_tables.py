@@ -246,6 +246,7 @@ class Summary:
     mean: float
     std: float | None          # None: one seed
     episode: int | None        # the episode the final success is at (learners)
+    steps: float | None = None  # env steps then (seed mean): E2E's episodes are longer
     first: int | None = None   # first episode the seed-mean curve reached THRESHOLD
     first_hours: float | None = None
     first_estimated: bool = True
@@ -281,8 +282,9 @@ def summarize(group: Group) -> Summary:
                        None, eval_episodes=min(episodes) if episodes else None)
     x, mean, _, _ = curve(group)
     finals = np.array([r.success[at(r, x[-1])] for r in group.runs])
+    steps = float(np.mean([r.steps[at(r, x[-1])] for r in group.runs]))
     out = Summary(float(finals.mean()), float(finals.std()) if len(finals) > 1 else None,
-                  int(x[-1]))
+                  int(x[-1]), steps)
     reached = np.nonzero(mean >= THRESHOLD - 1e-9)[0]
     if len(reached):
         out.first = int(x[reached[0]])
@@ -303,7 +305,7 @@ def cell_text(group: Group) -> str:
     if group.method == "saycan":
         text = f"{value} ({s.eval_episodes} ep; {group.label()})"
     else:
-        text = f"{value} @ {s.episode:,} ep ({group.label()})"
+        text = f"{value} @ {s.episode:,} ep, {s.steps / 1e3:.1f}K steps ({group.label()})"
         if s.first is not None:
             hours = ("" if s.first_hours is None else
                      f", {'≈' if s.first_estimated else ''}{s.first_hours:.2f} h")
@@ -376,7 +378,8 @@ def write_tables(groups: dict[tuple[str, str], Group], skipped: list[str], root:
         "paper's numbers as it prints them and psl-ms's.",
         "",
         f"A psl-ms cell: final eval success (mean ± std over seeds where there are several, "
-        f"std over seeds with ddof=0) @ the last episode every seed reached (observations; "
+        f"std over seeds with ddof=0) @ the last episode every seed reached, and the env "
+        f"steps then (seed mean: an E2E episode is longer than a PSL one) (observations; "
         f"seeds); where the seed-mean curve reached {THRESHOLD}, the first episode it did and "
         f"the training hours then (`≈`: the run's total hours scaled by env steps). SayCan: "
         f"success over its evaluated episodes. `{NOT_RUN}`: no committed run; "

@@ -81,12 +81,12 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
     psl = row(t1, "**PSL** (psl-ms)")
     can = psl[cols.index("RS-Can")]
     # Seeds aligned on the last episode both reached (400): (1.0 + 0.9) / 2 ± 0.05.
-    assert can.startswith("0.95 ± 0.05 @ 400 ep (**state**, 2 seeds)")
+    assert can.startswith("0.95 ± 0.05 @ 400 ep, 4.0K steps (**state**, 2 seeds)")
     assert "≥0.8 first @ 300 ep, ≈1.50 h" in can  # hours: mean of 2.0·3000/4000, 2.5·3000/5000
     assert all(c == "not run" for i, c in enumerate(psl) if i != cols.index("RS-Can"))
     assert row(t1, "**PSL** (paper)") == ["1.0 ± 0.0"] * 4 + [".98 ± .04", ".97 ± .02"]
     e2e = row(t1, "**E2E** (psl-ms)")[cols.index("RS-Can")]
-    assert e2e.startswith("0.10 @ 200 ep (**state**)") and "≥0.8" not in e2e
+    assert e2e.startswith("0.10 @ 200 ep, 50.0K steps (**state**)") and "≥0.8" not in e2e
     assert row(t1, "**SayCan** (psl-ms)")[cols.index("RS-Can")] == (
         "0.42 (50 ep; vision poses, plan)")
     assert row(t1, "**RAPS** (psl-ms)") == ["—"] * 6
@@ -105,7 +105,7 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
 
     ablation = section(text, "Stage termination")
     conditions, timeout = row(ablation, "**PSL** (psl-ms)")
-    assert conditions.startswith("0.95 ± 0.05") and timeout.startswith("0.30 @ 200 ep (**state**)")
+    assert conditions.startswith("0.95 ± 0.05") and timeout.startswith("0.30 @ 200 ep, 2.0K steps (**state**)")
     assert row(ablation, "**PSL** (paper)") == ["1.00", "0.69"]
 
     runs = section(text, "Every run")
