@@ -17,10 +17,11 @@ segmentation, no voxels or outlier removal), which isolates the pipeline's own e
 bias of seeing only one side. Nothing is corrected with known object sizes.
 
 Agreement (with `--agreement-episodes`, tasks that have a scripted oracle): the oracle solves the
-task while, after every control step, the current plan stage's condition is computed from the
-cameras and from simulator truth; a stage ends once both have triggered, or `--max-lag` steps
-(the paper's 25-step stage budget) after the first did. Reports the fraction of steps where both
-agree, per condition, how often each triggered, and how many steps apart (vision − truth).
+task while, after every control step, the current stage's condition is computed from the cameras
+and from simulator truth, the stages taken in the order the oracle does them
+(`Oracle.plan_order`); a stage ends once both have triggered, or `--max-lag` steps (the paper's
+25-step stage budget) after the first did. Reports the fraction of steps where both agree, per
+condition, how often each triggered, and how many steps apart (vision − truth).
 
 Ends with one JSON line.
 """
@@ -235,7 +236,7 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
 
     def reset(**kwargs):
         out = inner_reset(**kwargs)
-        state["plan"] = list(task.reference_plan)
+        state["plan"] = oracle.plan_order(task.reference_plan)  # the stage it is on
         begin_stage(0)
         return out
 

@@ -111,6 +111,11 @@ class Oracle:
     def solve(self):
         raise NotImplementedError
 
+    def plan_order(self, plan: list[tuple[str, str]]) -> list[tuple[str, str]]:
+        """The task's plan stages in the order `solve` does them (the plan's own by default),
+        for whoever follows the oracle stage by stage."""
+        return list(plan)
+
     def pick(self, grasp_pos: np.ndarray, closing_yaw: float, lift_z: float,
              hover: float = 0.08) -> np.ndarray:
         """Top-down grasp at `grasp_pos`, then straight up to `lift_z`; returns the rotation."""

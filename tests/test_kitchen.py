@@ -181,6 +181,21 @@ def test_an_oracle_solves_its_task(make_env):
     assert Oracle.for_env(env).run(seed=0)["success"]
 
 
+def test_the_oracle_says_the_order_it_does_the_plans_stages_in(make_env):
+    """MS-10's oracle leaves the hinge cabinet for last; whoever follows it stage by stage
+    (eval_perception's agreement) reads the plan in that order."""
+    env = make_env("KitchenMS10-v1", control_mode="pd_ee_pose")
+    task = env.unwrapped
+    plan = list(task.reference_plan)
+    order = Oracle.for_env(env).plan_order(plan)
+    hinge = (ELEMENTS["hinge cabinet"].label, ELEMENTS["hinge cabinet"].condition)
+    assert sorted(order) == sorted(plan) and tuple(order[-1]) == hinge
+    assert [s for s in order if tuple(s) != hinge] == [s for s in plan if tuple(s) != hinge]
+    ms3 = make_env("KitchenMS3-v1", control_mode="pd_ee_pose")  # no hinge: the plan's order
+    assert Oracle.for_env(ms3).plan_order(ms3.unwrapped.reference_plan) == list(
+        ms3.unwrapped.reference_plan)
+
+
 def test_the_seq_module_reaches_every_stage_of_ms10(make_env):
     """Teleported to each of MS-10's stage targets in turn (simulator estimates): every one is
     within the arm's reach, the wall cabinets' handles from the front (TCP pointing into the

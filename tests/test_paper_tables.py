@@ -105,7 +105,8 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
 
     ablation = section(text, "Stage termination")
     conditions, timeout = row(ablation, "**PSL** (psl-ms)")
-    assert conditions.startswith("0.95 ± 0.05") and timeout.startswith("0.30 @ 200 ep, 2.0K steps (**state**)")
+    assert conditions.startswith("0.95 ± 0.05")
+    assert timeout.startswith("0.30 @ 200 ep, 2.0K steps (**state**)")
     assert row(ablation, "**PSL** (paper)") == ["1.00", "0.69"]
 
     runs = section(text, "Every run")

@@ -839,6 +839,10 @@ class KitchenOracle(Oracle):
         return ([n for n in names if n not in self.done_last]
                 + [n for n in names if n in self.done_last])
 
+    def plan_order(self, plan: list[tuple[str, str]]) -> list[tuple[str, str]]:
+        last = {(ELEMENTS[n].label, ELEMENTS[n].condition) for n in self.done_last}
+        return ([s for s in plan if tuple(s) not in last] + [s for s in plan if tuple(s) in last])
+
     def solve(self):
         pos, rot = self.tcp()
         self.home = (np.r_[self.home_xz[0], pos[1], self.home_xz[1]], rot)
