@@ -236,7 +236,7 @@ def agreement(env_id: str, episodes: int, seed: int, perceiver: Perceiver, check
 
     def reset(**kwargs):
         out = inner_reset(**kwargs)
-        state["plan"] = oracle.plan_order(task.reference_plan)  # the stage it is on
+        state["plan"] = oracle.plan_order(task.reference_plan)  # as the oracle goes
         begin_stage(0)
         return out
 

@@ -840,8 +840,8 @@ class KitchenOracle(Oracle):
                 + [n for n in names if n in self.done_last])
 
     def plan_order(self, plan: list[tuple[str, str]]) -> list[tuple[str, str]]:
-        last = {(ELEMENTS[n].label, ELEMENTS[n].condition) for n in self.done_last}
-        return ([s for s in plan if tuple(s) not in last] + [s for s in plan if tuple(s) in last])
+        rank = {(ELEMENTS[n].label, ELEMENTS[n].condition): i for i, n in enumerate(self.order())}
+        return sorted(plan, key=lambda s: rank[tuple(s)])
 
     def solve(self):
         pos, rot = self.tcp()
