@@ -11,11 +11,15 @@ training tasks or the other sets (`planner_cases.py` says which guided what; _3,
 choosing rule or generator change used, is the figure for new text).
 Beside exact matches it counts the plans that PSLEnv runs exactly like the reference
 (`psl_ms.env.runs_alike`: they differ at most in the last stage's condition, which ends nothing).
-Plans are fresh calls unless --cache. Ends with one JSON line of the figures.
+`--envs` also scores registered tasks the benchmark leaves out (the kitchen chains, which
+Appendix F gives no reply for) against their own reference plans. Plans are fresh calls unless
+--cache. Ends with one JSON line of the figures.
 
     python scripts/eval_planner.py
     python scripts/eval_planner.py --backends local --set local.adapter=null \
         --set local.shots=3 --set local.calibration=0.5   # the base model, few-shot
+    python scripts/eval_planner.py --backends local --no-held-out --tasks K-Kettle \
+        --envs KitchenMS3 KitchenMS4 KitchenMS5 KitchenMS7 KitchenMS10
     python scripts/eval_planner.py --backends openai --base-url http://127.0.0.1:11434/v1 \
         --model llama3.1
 """
@@ -35,7 +39,7 @@ from psl_ms.env import runs_alike
 from psl_ms.planning import BackendUnavailable, PlanError, make_planner
 from psl_ms.planning.backends.openai_api import is_configured
 from psl_ms.planning.planner import planner_config
-from psl_ms.tasks.names import TASKS
+from psl_ms.tasks.names import TASKS, registered
 
 
 def _args() -> argparse.Namespace:
@@ -46,6 +50,9 @@ def _args() -> argparse.Namespace:
     p.add_argument("--model", default=None, help="model name at that endpoint")
     p.add_argument("--api-key-env", default=None, help="env var holding the key")
     p.add_argument("--tasks", nargs="*", default=None, help="paper names (default: all)")
+    p.add_argument("--envs", nargs="*", default=[], metavar="ID",
+                   help="registered task ids outside the benchmark (the kitchen chains) also "
+                        "scored against their reference plans, by every backend but paper")
     p.add_argument("--cache", action="store_true", help="use the plan cache (default: off)")
     p.add_argument("--no-held-out", dest="held_out", action="store_false",
                    help="local: skip the held-out sets (pool left one out, FRESH, INDEPENDENT*)")
@@ -135,6 +142,15 @@ def held_out(cfg: dict) -> dict:
         name: _score(lambda _: planner, held, tag) for name, held, tag in sets}
 
 
+def registered_tasks(planner, env_ids) -> dict:
+    """The planner on registered tasks' own descriptions and labels, against each task's
+    `reference_plan`: for tasks Appendix F gives no GPT-4 reply for (the kitchen chains)."""
+    found = registered()
+    cases = [(found[e].description, tuple(found[e].labels), tuple(found[e].reference_plan))
+             for e in (e if e.endswith("-v1") else f"{e}-v1" for e in env_ids)]
+    return _score(lambda _: planner, cases, "env  ")
+
+
 def evaluate(backend: str, cfg: dict, tasks) -> dict:
     planner = make_planner(cfg)
     result: dict = {"model": planner.backends()[0].model}
@@ -177,6 +193,10 @@ def main() -> None:
         r = results[backend]
         print(f"{backend}: {r['correct']}/{r['total']} exact, {r['runs_alike']} run alike, "
               f"{r['seconds_per_plan']:.2f} s/plan")
+        if args.envs and backend != "paper":  # paper: Appendix F has no reply for them
+            r["envs"] = registered_tasks(make_planner(cfg), args.envs)
+            print(f"{backend} registered tasks: {r['envs']['correct']}/{r['envs']['total']} "
+                  f"exact, {r['envs']['runs_alike']} run alike")
         if backend == "local" and args.held_out:
             r["held_out"] = held_out(cfg)
             h = r["held_out"]

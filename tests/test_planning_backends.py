@@ -542,6 +542,34 @@ def test_bundled_adapter_ships_with_its_training_record() -> None:
     assert planner_config().local.adapter == "bundled"
 
 
+def test_a_listed_description_is_split_into_its_clauses() -> None:
+    from psl_ms.planning.prompt import listed_clauses
+
+    assert listed_clauses("open the door, move the kettle forward, then rotate the knob.") == [
+        "open the door", "move the kettle forward", "rotate the knob"]
+    assert listed_clauses("wipe the table; fill the kettle; and finally close the tap") == [
+        "wipe the table", "fill the kettle", "close the tap"]
+    assert listed_clauses("put the cup in the sink, then open the tap.") == []  # two: whole
+    assert listed_clauses("open the door, move the kettle forward, then rotate the knob.",
+                          at_least=4) == []
+    assert listed_clauses("move the leg, which is in your hand, into the hole.") == []
+    assert listed_clauses("load the glasses: small first, then medium, then large") == []
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(_local_missing() is not None, reason=str(_local_missing()))
+def test_local_model_plans_a_list_clause_by_clause_with_the_hand_carried(tmp_path) -> None:
+    """Whole, the model loses the list's first clause; clause by clause it plans each, and
+    "place it" after the grasp can only be a place (the hand is carried across clauses)."""
+    description = "grasp the red cup, place it on the tray, then pull the drawer open."
+    labels = ("drawer handle", "tray", "red cup")
+    plans = {k: make_planner({"backend": "local", "cache": {"dir": str(tmp_path)},
+                              "local": {"clauses": k}}).plan(description, labels).as_tuples()
+             for k in (0, 3)}
+    assert plans[3] == (("red cup", "grasp"), ("tray", "place"), ("drawer handle", "open"))
+    assert plans[0] != plans[3]  # and the cache keeps the two apart
+
+
 def test_local_grammar_knows_the_hand() -> None:
     """No grasp while holding, no place with an empty hand (but as the first step), none onto
     the held object; no step twice (but a place after a new grasp) and no region twice in a

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 
 CONDITIONS: tuple[str, ...] = ("grasp", "place", "push", "open", "close", "turn")
@@ -26,3 +27,26 @@ def build_prompt(description: str, conditions: Sequence[str] = CONDITIONS,
     if description and description[-1] not in ".!?":
         description += "."
     return template.format(conditions=", ".join(conditions), description=description)
+
+
+_LIST_SEP = re.compile(r"\s*[,;]\s*")
+_LEAD = re.compile(r"^(?:(?:and\s+)?(?:then|finally)|and)\s+", re.IGNORECASE)
+
+
+def listed_clauses(description: str, at_least: int = 3, min_words: int = 3) -> list[str]:
+    """The clauses of a description that lists its steps ("a, b, then c"), or [] if it does not.
+
+    A list is at least `at_least` pieces between commas or semicolons, the last led by "then",
+    "and" or "finally", and every piece, with that lead word dropped, an instruction of its own
+    (`min_words` words or more). So "pull the door open, move the kettle, then turn the knob"
+    is a list, while "move the leg, which is in your hand, into the hole" (no lead word) and
+    "load the glasses: small first, then medium, then large" (pieces too short to stand alone)
+    are not.
+    """
+    raw = _LIST_SEP.split(description.strip().rstrip(".!?").strip())
+    pieces = [_LEAD.sub("", piece) for piece in raw]
+    if len(raw) < max(at_least, 2) or not _LEAD.match(raw[-1]):
+        return []
+    if any(len(piece.split()) < min_words for piece in pieces):
+        return []
+    return pieces

@@ -21,7 +21,8 @@ local:                   # SmolLM2-135M-Instruct on CPU, decoding constrained to
   model_cache: auto      # GGUF + adapter kept as fp32 safetensors after the first load: same plans, fast loads
                          # auto: $PSL_MS_MODEL_CACHE, else $XDG_CACHE_HOME/psl_ms/models, else ~/.cache/psl_ms/models; null: off
   threads: 1             # torch threads; null: torch default (slower on busy small boxes)
-  max_steps: 6
+  max_steps: 6            # per plan, or per clause of a listed description
+  clauses: 3             # a description listing >= this many instructions ("a, b, then c") is planned clause by clause; 0: whole
   distinct_steps: true   # no repeated step (but a place, after a new grasp), no region twice in a row
   hand: true             # no grasp while holding, no place empty-handed (but first), none onto the held
   calibration: 0.0       # minus this x log p given a content-free description; 1 = PMI (base model: 0.5)

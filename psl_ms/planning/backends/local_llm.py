@@ -15,6 +15,12 @@ last (Liu et al. 2022, "What Makes Good In-Context Examples for GPT-3?"), each c
 against a content-free description (Zhao et al. 2021, "Calibrate before use"). It copies the
 form of the nearest example rather than reading the task (BENCHMARKS.md has both measured).
 
+A description that lists three or more instructions ("pull the door open, move the kettle,
+then turn the knob") is planned one clause at a time (`clauses`), as least-to-most prompting
+splits a problem: trained on tasks of one or two moves, the model reads one instruction well and
+drops clauses of a ten-clause list. The grammar carries the hand and the steps so far from one
+clause to the next, so "place it on the tray" after a grasp can only be a place.
+
 Candidates are cut at BPE pre-token boundaries (letters vs punctuation runs), so encoding a piece
 on its own gives the ids of the whole reply: scores are those of the text the backend returns,
 and :func:`plan_ids` gives the fine-tuning the same pieces. The model is loaded once per process;
@@ -30,6 +36,7 @@ hence the plans, are the same bit for bit.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import importlib.metadata
@@ -49,7 +56,7 @@ from pathlib import Path
 from psl_ms.settings import defaults_from
 
 from ..base import BackendUnavailable, PlanRequest
-from ..prompt import build_prompt
+from ..prompt import build_prompt, listed_clauses
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +80,13 @@ class LocalConfig:
     """torch intra-op threads while decoding; None leaves torch's setting alone. The batches
     are tiny, and on a shared CPU one thread ran 10x faster than two fighting for cores."""
     max_steps: int
+    """Steps in one plan, or in each clause of a listed description (`clauses`)."""
+    clauses: int
+    """A description that lists at least this many instructions ("a, b, then c", see
+    :func:`~psl_ms.planning.prompt.listed_clauses`) is planned one clause at a time, each as its
+    own prompt, the grammar carrying the hand and the steps so far from clause to clause; 0
+    plans every description whole. The model was fine-tuned on tasks of one or two moves and
+    drops clauses of longer lists (BENCHMARKS.md, the kitchen chains)."""
     distinct_steps: bool
     """Never offer a step already in the plan, nor the previous step's region again (a stage
     starts by moving to its region; staying put is a loop, not a plan). With `hand`, a place
@@ -456,7 +470,11 @@ class LocalBackend:
     def cache_extra(self, request: PlanRequest) -> str:
         cfg = self.cfg
         return repr((self._digest, "constrained-v3", chat_messages(cfg, request), cfg.max_steps,
-                     cfg.distinct_steps, cfg.calibration, cfg.joint, cfg.hand))
+                     cfg.distinct_steps, cfg.calibration, cfg.joint, cfg.hand,
+                     self._clauses(request)))
+
+    def _clauses(self, request: PlanRequest) -> list[str]:
+        return listed_clauses(request.description, self.cfg.clauses) if self.cfg.clauses else []
 
     def complete(self, request: PlanRequest) -> str:
         import torch
@@ -470,7 +488,15 @@ class LocalBackend:
             torch.set_num_threads(self.cfg.threads)
         try:
             with torch.inference_mode():
-                return _Decoder(lm, self.cfg, request).run()
+                clauses = self._clauses(request)
+                if not clauses:
+                    return plan_text(_Decoder(lm, self.cfg, request).run())
+                steps: list[tuple[str, str]] = []
+                for clause in clauses:
+                    own = dataclasses.replace(request, description=clause,
+                                              prompt=build_prompt(clause, request.conditions))
+                    steps += _Decoder(lm, self.cfg, own).run(prior=steps)
+                return plan_text(steps)
         finally:
             torch.set_num_threads(threads)
 
@@ -479,6 +505,11 @@ NULL_DESCRIPTION = "N/A"
 
 OPEN, SEP, NEXT, CLOSE = '[("', '", "', '"), ("', '")]'
 """The grammar's fixed text: `[("` label `", "` condition, then `"), ("` or `")]`."""
+
+
+def plan_text(plan) -> str:
+    """The reply the grammar writes for `plan`: `[("label", "condition"), ...]`."""
+    return OPEN + NEXT.join(f"{label}{SEP}{condition}" for label, condition in plan) + CLOSE
 
 
 def plan_ids(lm: _Loaded, plan) -> list[int]:
@@ -631,13 +662,18 @@ class _Decoder:
                 ctx.advance(candidates[best])
         return best
 
-    def run(self) -> str:
+    def run(self, prior: list[tuple[str, str]] | tuple = ()) -> list[tuple[str, str]]:
+        """The plan's steps; after `prior` (earlier clauses' steps), the grammar's state
+        starts from those, though the model reads only this request's prompt."""
         req, cfg = self.request, self.cfg
         enc = self.lm.encode
+        prior = list(prior)
+        steps: list[tuple[str, str]] = []
+        labels, open_steps = self.grammar.options(prior)
+        if not labels:
+            return steps
         for ctx in self.contexts():
             ctx.advance(enc(OPEN))
-        text, steps = OPEN, []
-        labels, open_steps = self.grammar.options(steps)
         while True:
             if cfg.joint:
                 pairs = sorted(open_steps - {p for p in open_steps if p[0] not in labels},
@@ -648,14 +684,11 @@ class _Decoder:
                 conds = [c for c in req.conditions if (label, c) in open_steps]
                 cond = conds[self.choose([enc(c) for c in conds])]
             steps.append((label, cond))
-            text += f"{label}{SEP}{cond}"
-            labels, open_steps = self.grammar.options(steps)  # what the next step may be
+            labels, open_steps = self.grammar.options(prior + steps)  # what the next may be
             if len(steps) >= cfg.max_steps or not labels:
-                break
+                return steps
             stop, more = enc(CLOSE) + [self.lm.end_id], enc(NEXT)
             if self.choose([stop, more], advance=False) == 0:
-                break
+                return steps
             for ctx in self.contexts():
                 ctx.advance(more)
-            text += NEXT
-        return text + CLOSE
