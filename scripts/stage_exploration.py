@@ -1,0 +1,72 @@
+"""How often untrained exploration completes a PSL task's first stage: a predictor of learning.
+
+DrQ-v2 acts uniformly at random for its first `num_expl_steps`, then samples noise of an
+annealed std (`agent.stddev_schedule`) around its actor's mean, clipped to the action box.
+Before the critic has anything to go on, a stage is learned from the episodes in which that
+noise alone met its condition. This script runs exactly that policy (uniform, or zero mean with
+std σ, clipped) for one stage of `stage_horizon` steps from where the Sequencing module leaves
+the arm, and counts the episodes in which the first stage's condition fired.
+
+    python scripts/stage_exploration.py --env PickPlaceBread PickPlaceCan PickPlaceCereal
+
+Ends with one JSON line: per env and σ, the episodes and the fraction whose first stage's
+condition held within the stage.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import torch
+
+from psl_ms.env import PSLEnv
+
+
+def first_stage_rate(env: PSLEnv, std: str, episodes: int, seed: int) -> float:
+    """Fraction of `episodes` in which noise of `std` ("uniform" or a float) met the first
+    stage's condition."""
+    generator = torch.Generator().manual_seed(seed)
+    shape = (env.num_envs, *env.action_space.shape[-1:])
+    met = 0
+    for episode in range(episodes):
+        env.reset(seed=seed + episode)
+        for _ in range(env.stage_horizon):
+            if std == "uniform":
+                action = torch.rand(shape, generator=generator) * 2 - 1
+            else:
+                action = (torch.randn(shape, generator=generator) * float(std)).clamp(-1, 1)
+            _, _, terminated, _, info = env.step(action)
+            if bool(info["condition_met"][0]) or bool(terminated[0]):
+                met += bool(info["condition_met"][0])
+                break
+    return met / episodes
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", nargs="+", default=["PickPlaceBread", "PickPlaceCan"])
+    parser.add_argument("--std", nargs="+", default=["uniform", "1.0", "0.5", "0.2"],
+                        help="exploration noise: uniform (DrQ-v2's first steps) or a std "
+                             "(1.0 its schedule's start, 0.1 its floor)")
+    parser.add_argument("--episodes", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=1000)
+    args = parser.parse_args()
+
+    results, start = {}, time.perf_counter()
+    for name in args.env:
+        env = PSLEnv(name, obs="state")
+        results[env.env_id] = {"stage": list(env.plan[0]), "rates": {}}
+        for std in args.std:
+            rate = first_stage_rate(env, std, args.episodes, args.seed)
+            results[env.env_id]["rates"][std] = rate
+            print(f"{env.env_id:28s} {env.plan[0]}  std {std:>7s}: first stage met in "
+                  f"{rate:.3f} of {args.episodes}", flush=True)
+        env.close()
+    print(json.dumps({"episodes": args.episodes, "seed": args.seed, "results": results,
+                      "seconds": round(time.perf_counter() - start, 1)}))
+
+
+if __name__ == "__main__":
+    main()
