@@ -39,6 +39,7 @@ from psl_ms.env import runs_alike
 from psl_ms.planning import BackendUnavailable, PlanError, make_planner
 from psl_ms.planning.backends.openai_api import is_configured
 from psl_ms.planning.planner import planner_config
+from psl_ms.tasks import resolve
 from psl_ms.tasks.names import TASKS, registered
 
 
@@ -147,7 +148,7 @@ def registered_tasks(planner, env_ids) -> dict:
     `reference_plan`: for tasks Appendix F gives no GPT-4 reply for (the kitchen chains)."""
     found = registered()
     cases = [(found[e].description, tuple(found[e].labels), tuple(found[e].reference_plan))
-             for e in (e if e.endswith("-v1") else f"{e}-v1" for e in env_ids)]
+             for e in map(resolve, env_ids)]
     return _score(lambda _: planner, cases, "env  ")
 
 
