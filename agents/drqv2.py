@@ -189,20 +189,24 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Twin Q heads over a shared trunk."""
+    """Twin Q heads over a shared trunk. ``layernorm`` puts a LayerNorm after each hidden layer
+    of the heads (RLPD, Ball et al. 2023): the Q a head can extrapolate to is then bounded by its
+    last layer's weights, which keeps a critic that rarely sees reward from climbing on its own
+    bootstraps. Off, the critic is DrQ-v2's."""
 
     def __init__(self, repr_dim: int, action_shape: Sequence[int], feature_dim: int,
-                 hidden_dim: int):
+                 hidden_dim: int, layernorm: bool = False):
         super().__init__()
         self.trunk = nn.Sequential(nn.Linear(repr_dim, feature_dim),
                                    nn.LayerNorm(feature_dim), nn.Tanh())
 
+        def hidden(width_in: int) -> list[nn.Module]:
+            norm = [nn.LayerNorm(hidden_dim)] if layernorm else []
+            return [nn.Linear(width_in, hidden_dim), *norm, nn.ReLU(inplace=True)]
+
         def q_head() -> nn.Sequential:
-            return nn.Sequential(
-                nn.Linear(feature_dim + action_shape[0], hidden_dim), nn.ReLU(inplace=True),
-                nn.Linear(hidden_dim, hidden_dim), nn.ReLU(inplace=True),
-                nn.Linear(hidden_dim, 1),
-            )
+            return nn.Sequential(*hidden(feature_dim + action_shape[0]), *hidden(hidden_dim),
+                                 nn.Linear(hidden_dim, 1))
 
         self.Q1, self.Q2 = q_head(), q_head()
         self.apply(weight_init)
@@ -226,7 +230,7 @@ class DrQV2Agent:
                  stddev_schedule: str | float = "linear(1.0,0.1,500000)",
                  stddev_clip: float = 0.3, batch_size: int = 256, encoder: str = "conv",
                  aug_pad: int = 4, state_hidden_dim: int = 256, channels_last: bool = True,
-                 reuse_cpu_memory: bool = True):
+                 reuse_cpu_memory: bool = True, critic_layernorm: bool = False):
         self.obs_shape, self.action_shape = tuple(obs_shape), tuple(action_shape)
         self.device = torch.device(resolve_device(device))
         self.critic_target_tau = critic_target_tau
@@ -248,9 +252,10 @@ class DrQV2Agent:
             raise ValueError(f"encoder must be 'conv' or 'mlp', got {encoder!r}")
         repr_dim = self.encoder.repr_dim
         self.actor = Actor(repr_dim, action_shape, feature_dim, hidden_dim).to(self.device)
-        self.critic = Critic(repr_dim, action_shape, feature_dim, hidden_dim).to(self.device)
-        self.critic_target = Critic(repr_dim, action_shape, feature_dim,
-                                    hidden_dim).to(self.device)
+        self.critic = Critic(repr_dim, action_shape, feature_dim, hidden_dim,
+                             critic_layernorm).to(self.device)
+        self.critic_target = Critic(repr_dim, action_shape, feature_dim, hidden_dim,
+                                    critic_layernorm).to(self.device)
         self.critic_target.load_state_dict(self.critic.state_dict())
 
         self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=lr)

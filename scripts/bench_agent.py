@@ -4,7 +4,8 @@ The reference (github.com/facebookresearch/drqv2) is imported from a local clone
 ``--ref`` for this measurement only. Both agents start from the same weights, so the script
 also checks that one seed gives both the same losses. Pixels: 84x84 frames stacked x3 (9
 channels), batch 256. State: the same update with the MLP encoder, where the reference agent is
-run with that encoder put in place of its conv one.
+run with that encoder put in place of its conv one, at each `--state-hidden` width (DrQ-v2's
+1024, which `obs=state` runs keep, and 256).
 
     python scripts/bench_agent.py --ref /tmp/drqv2_ref
 
@@ -52,10 +53,10 @@ def import_reference(path: str) -> types.ModuleType | None:
 
 
 def reference_agent(drqv2: types.ModuleType, obs_shape: tuple[int, ...],
-                    encoder: torch.nn.Module | None = None) -> Any:
+                    encoder: torch.nn.Module | None = None, hidden_dim: int = 1024) -> Any:
     """The reference agent with the issue's settings; ``encoder`` replaces its conv one."""
-    args = (obs_shape, (ACTION_DIM,), "cpu", 1e-4, 50, 1024, 0.01, 2000, 2, STD_SCHEDULE, 0.3,
-            True)
+    args = (obs_shape, (ACTION_DIM,), "cpu", 1e-4, 50, hidden_dim, 0.01, 2000, 2, STD_SCHEDULE,
+            0.3, True)
     if encoder is None:
         return drqv2.DrQV2Agent(*args)
     conv = drqv2.Encoder
@@ -173,8 +174,8 @@ def race(ref: Any, ours: DrQV2Agent, batch: tuple[torch.Tensor, ...], rounds: in
     return out
 
 
-def bench(drqv2: types.ModuleType | None, pixels: bool, args: argparse.Namespace
-          ) -> dict[str, Any]:
+def bench(drqv2: types.ModuleType | None, pixels: bool, args: argparse.Namespace,
+          hidden_dim: int = 1024) -> dict[str, Any]:
     torch.manual_seed(0)
     if pixels:
         frame_shape, dtype, stack = (3, 84, 84), torch.uint8, 3
@@ -185,13 +186,14 @@ def bench(drqv2: types.ModuleType | None, pixels: bool, args: argparse.Namespace
     else:
         frame_shape, dtype, stack = (args.state_dim,), torch.float32, 1
         obs_shape = frame_shape
-        ours = DrQV2Agent(obs_shape, (ACTION_DIM,), encoder="mlp", batch_size=args.batch)
+        ours = DrQV2Agent(obs_shape, (ACTION_DIM,), encoder="mlp", batch_size=args.batch,
+                          hidden_dim=hidden_dim)
         encoder = StateEncoder(obs_shape)
-        ref = reference_agent(drqv2, obs_shape, encoder) if drqv2 else None
+        ref = reference_agent(drqv2, obs_shape, encoder, hidden_dim) if drqv2 else None
         n = args.state_updates
     batch, sample_ms = sample_batch(frame_shape, dtype, stack, args.batch)
     out: dict[str, Any] = {"obs_shape": list(obs_shape), "batch": args.batch,
-                           "replay_sample_ms": round(sample_ms, 2)}
+                           "hidden_dim": hidden_dim, "replay_sample_ms": round(sample_ms, 2)}
     if ref is not None:
         out["numerics_adam"] = compare(ref, ours, batch, args.check_updates)
         out["numerics_sgd"] = compare(ref, ours, batch, args.check_updates, sgd=True)
@@ -208,6 +210,9 @@ def main() -> None:
     parser.add_argument("--pixel-updates", type=int, default=2, help="updates per round")
     parser.add_argument("--state-updates", type=int, default=20, help="updates per round")
     parser.add_argument("--state-dim", type=int, default=64)
+    parser.add_argument("--state-hidden", type=int, nargs="+", default=[1024, 256],
+                        help="actor/critic widths for the state rounds")
+    parser.add_argument("--no-pixels", action="store_true", help="state rounds only")
     parser.add_argument("--check-updates", type=int, default=3)
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: default)")
     args = parser.parse_args()
@@ -218,8 +223,11 @@ def main() -> None:
         print(f"no reference at {args.ref}: measuring ours only", file=sys.stderr)
     result = {"torch": torch.__version__, "threads": torch.get_num_threads(),
               "load_avg_1min": round(os.getloadavg()[0], 2)}
-    for name, pixels in (("pixels", True), ("state", False)):
-        result[name] = bench(drqv2, pixels, args)
+    benches = [] if args.no_pixels else [("pixels", True, 1024)]
+    benches += [("state" if h == 1024 else f"state_hidden{h}", False, h)
+                for h in args.state_hidden]
+    for name, pixels, hidden in benches:
+        result[name] = bench(drqv2, pixels, args, hidden)
         print(f"{name}: {result[name]}", file=sys.stderr)
     result["load_avg_1min_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result))

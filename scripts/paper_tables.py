@@ -45,6 +45,8 @@ NOT_IMPLEMENTED = "—"
 PIXEL_FIRST = {"psl": ("wrist", "both", "global", "state"),
                "e2e": ("global", "both", "wrist", "state")}
 LEARNERS = ("psl", "e2e")
+DRQV2_HIDDEN = 1024
+"""DrQ-v2's actor/critic width, the paper's; runs with another are shown with theirs."""
 
 # ----------------------------------------------------------------------------- the paper
 # Paper column → psl-ms task folder (the registry id without -v1).
@@ -116,17 +118,25 @@ def sigma_token(sigma: float) -> str:
     return f"sigma{sigma:g}"
 
 
-def parse_variant(suffix: str) -> tuple[float, bool, tuple[str, ...]]:
-    """`-sigma0.025-timeout` → (σ, timeout, other tokens)."""
-    sigma, timeout, other = 0.0, False, []
+RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm"}
+"""Folder tokens that name an agent recipe other than DrQ-v2's (their label in a cell): such a
+run shares its task's plain cell, a line of its own, rather than leaving the tables."""
+
+
+def parse_variant(suffix: str) -> tuple[float, bool, tuple[str, ...], tuple[str, ...]]:
+    """`-sigma0.025-timeout-hidden256` → (σ, timeout, recipe labels, other tokens)."""
+    sigma, timeout, recipe, other = 0.0, False, [], []
     for token in filter(None, suffix.split("-")):
         if token == "timeout":
             timeout = True
         elif re.fullmatch(r"sigma\d*\.?\d+(e-?\d+)?", token):
             sigma = float(token[5:])
+        elif label := next((fmt.format(*m.groups()) for pattern, fmt in RECIPE_TOKENS.items()
+                            if (m := re.fullmatch(pattern, token))), None):
+            recipe.append(label)
         else:
             other.append(token)
-    return sigma, timeout, tuple(other)
+    return sigma, timeout, tuple(recipe), tuple(other)
 
 
 @dataclass
@@ -164,6 +174,7 @@ class Group:
     sigma: float
     timeout: bool
     other: tuple[str, ...]
+    recipe: tuple[str, ...] = ()  # where the agent is not DrQ-v2's (`RECIPE_TOKENS`)
     runs: list[Run] = field(default_factory=list)
 
     @property
@@ -186,6 +197,7 @@ class Group:
             seqs = {(r.meta.get("seq") or {}).get("estimates") for r in self.runs} - {None}
             if self.method == "psl" and seqs == {"sim"}:
                 text += ", sim poses"
+            text += "".join(f", {r}" for r in self.recipe)
         n = len(self.runs)
         return text + (f", {n} seeds" if n > 1 else "")
 
@@ -214,9 +226,9 @@ def load(root: Path) -> tuple[dict[tuple[str, str], Group], list[str]]:
         match = learner or saycan
         method = match.group(1) if learner else "saycan"
         obs = match.group(2) if learner else f"{match.group(1)}-{match.group(2)}"
-        sigma, timeout, other = parse_variant(match.group(3))
+        sigma, timeout, recipe, other = parse_variant(match.group(3))
         group = groups.setdefault((task, name), Group(task, name, method, obs, sigma, timeout,
-                                                      other))
+                                                      other, recipe))
         run = Run(task, name, int(m.group(1)), seed_dir)
         if (seed_dir / "metadata.json").exists():
             run.meta = json.loads((seed_dir / "metadata.json").read_text())
@@ -329,7 +341,7 @@ class Tables:
         if method == "saycan":
             rank = {"vision-plan": 0, "vision-teleport": 1, "sim-plan": 2, "sim-teleport": 3}
             return sorted(found, key=lambda g: rank.get(g.obs, 9))
-        return sorted(found, key=lambda g: PIXEL_FIRST[method].index(g.obs))
+        return sorted(found, key=lambda g: (PIXEL_FIRST[method].index(g.obs), g.recipe))
 
     def cell(self, row: str, task: str, **variant) -> str:
         method = METHOD_OF_ROW.get(row)
@@ -543,7 +555,8 @@ def task_of(env: str) -> str:
 
 def variant_of(config: dict[str, Any] | None) -> str:
     """The folder suffix a run's config.yaml implies: -sigma<σ> (pose noise), -timeout
-    (termination=timeout), -h<n> (stage_horizon other than the paper's 25)."""
+    (termination=timeout), -h<n> (stage_horizon other than the paper's 25), -hidden<n> (an
+    actor/critic width other than DrQ-v2's), -qln (LayerNorm in the critic's heads)."""
     if not config:
         return ""
     tokens = []
@@ -555,6 +568,11 @@ def variant_of(config: dict[str, Any] | None) -> str:
         tokens.append("timeout")
     if config.get("method", "psl") == "psl" and config.get("stage_horizon", 25) != 25:
         tokens.append(f"h{config['stage_horizon']}")
+    agent = config.get("agent") or {}
+    if agent.get("hidden_dim", DRQV2_HIDDEN) != DRQV2_HIDDEN:
+        tokens.append(f"hidden{agent['hidden_dim']}")
+    if agent.get("critic_layernorm"):
+        tokens.append("qln")
     return "".join(f"-{t}" for t in tokens)
 
 

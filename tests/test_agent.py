@@ -179,6 +179,26 @@ def test_state_variant_learns_a_fixed_batch():
         DrQV2Agent((3, 24, 24), (2,), encoder="mlp")
 
 
+def test_critic_layernorm_bounds_what_a_head_can_extrapolate_to():
+    """With LayerNorm in the heads, a head's last hidden layer has norm at most sqrt(width)
+    whatever comes in, so |Q| <= |w_last| sqrt(width) + |b_last|: far-off inputs cannot drive
+    Q up. Off, the heads are DrQ-v2's, layer for layer (old checkpoints load)."""
+    from psl_ms.agents import Critic
+
+    torch.manual_seed(0)
+    plain, normed = Critic(6, (2,), 8, 32), Critic(6, (2,), 8, 32, layernorm=True)
+    assert [k for k in plain.state_dict() if k.startswith("Q1.")] == [
+        "Q1.0.weight", "Q1.0.bias", "Q1.2.weight", "Q1.2.bias", "Q1.4.weight", "Q1.4.bias"]
+    assert sum(isinstance(m, torch.nn.LayerNorm) for m in normed.Q1) == 2
+    obs = torch.randn(64, 6)
+    for far in (1.0, 1e3):
+        q_plain = plain(obs, far * torch.randn(64, 2))[0].abs().max()
+        q_normed = normed(obs, far * torch.randn(64, 2))[0].abs().max()
+        last = normed.Q1[-1]
+        assert q_normed <= last.weight.norm() * math.sqrt(32) + last.bias.abs() + 1e-4
+    assert q_plain > 20 * q_normed  # the plain head grows with its input
+
+
 def test_encoder_leaves_float_input_alone():
     agent = pixel_agent()
     obs = torch.full((2, 9, 24, 24), 255.0).contiguous(memory_format=torch.channels_last)

@@ -171,3 +171,24 @@ def test_collect_a_run_without_metadata(pt, tmp_path):
     pt.main(["--results", str(results)])
     t4 = section((results / "TABLES.md").read_text(), "Table 4")
     assert row(t4, "**SayCan** (psl-ms)")[2] == "0.35 (20 ep; vision poses, plan)"  # σ=0.025
+
+
+def test_a_narrower_network_is_its_own_line_in_the_plain_cell(pt, tree, tmp_path):
+    """A run whose actor/critic width is not DrQ-v2's 1024 lands in a `-hidden<n>` folder and
+    shares the plain tables' cell, labelled with its width, rather than leaving them."""
+    run = tmp_path / "psl-runs" / "Can" / "seed1"
+    write_run(run, [(100, 1000, 0.5), (200, 2000, 0.85)])
+    (run / "config.yaml").write_text(
+        "env: PickPlaceCan\nseed: 1\nmethod: psl\nobs: state\nstage_horizon: 25\n"
+        "termination: conditions\nagent:\n  encoder: mlp\n  hidden_dim: 256\n")
+    pt.main(["collect", str(run), "--results", str(tree)])
+    assert (tree / "PickPlaceCan" / "psl-state-hidden256" / "seed1" / "eval.csv").exists()
+
+    pt.main(["--results", str(tree)])
+    t1 = section((tree / "TABLES.md").read_text(), "Table 1")
+    wide, narrow = row(t1, "**PSL** (psl-ms)")[list(pt.TABLE1_COLS).index("RS-Can")].split("<br>")
+    assert wide.startswith("0.95 ± 0.05 @ 400 ep") and "hidden" not in wide
+    assert narrow.startswith("0.85 @ 200 ep, 2.0K steps (**state**, hidden 256)")
+    assert "≥0.8 first @ 200 ep" in narrow
+    assert pt.parse_variant("-sigma0.1-hidden256-qln-x") == (
+        0.1, False, ("hidden 256", "critic LayerNorm"), ("x",))

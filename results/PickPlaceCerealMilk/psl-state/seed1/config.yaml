@@ -198,5 +198,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCerealMilk/psl-state/seed1
