@@ -257,8 +257,8 @@ class Workspace:
                 f"{update_s * 1e3:.0f} ms (one every {agent.update_every_steps} steps), so the "
                 f"{self.cfg.train.episodes - self.episode} episodes left take up to "
                 + (f"{hours / 24:.1f} days" if hours >= 48 else f"{hours:.1f} hours")
-                + ". Sized for this CPU: obs=state train.torch_threads=1 (privileged state; "
-                "BENCHMARKS.md)")
+                + ". Sized for this CPU: obs=state agent=drqv2_state train.torch_threads=1 "
+                "(privileged state; BENCHMARKS.md)")
 
     # ----------------------------------------------------------------- train
     def train(self) -> dict[str, float]:

@@ -266,6 +266,9 @@ def test_agent_check_accepts_the_shipped_configs_and_ints_for_floats():
             bad = compose(name, overrides=["lr=abc"])
         checked = check_agent_config(OmegaConf.to_container(composed))
         assert checked["lr"] == 1 and checked["name"] == name
+        # The CPU recipe for state runs; the pixel config is DrQ-v2's.
+        assert (checked["hidden_dim"], checked["critic_layernorm"]) == (
+            (256, True) if name == "drqv2_state" else (1024, False))
         assert check_agent_config(composed) == checked  # a DictConfig as the trainer has it
         with pytest.raises(ValueError, match=r"agent.lr must be a float, got 'abc' \(str\)"):
             check_agent_config(bad)

@@ -1,5 +1,6 @@
 """Smoke runs of the training CLI on Lift with state observations (CPU, rendering off)."""
 
+import importlib.util
 import math
 import subprocess
 import sys
@@ -17,6 +18,14 @@ SMALL = ["env=Lift", "obs=state", "agent.batch_size=16", "agent.hidden_dim=32",
          "agent.num_expl_steps=20", "agent.replay_capacity=2000", "agent.device=cpu",
          "train.eval_every=2", "train.eval_episodes=1", "train.checkpoint_every=2",
          "train.log_every=10", "stage_horizon=10"]
+
+
+def probe_critic():
+    spec = importlib.util.spec_from_file_location("probe_critic",
+                                                  ROOT / "scripts" / "probe_critic.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def config(tmp_path: Path, *overrides: str):
@@ -50,6 +59,10 @@ def test_train_eval_checkpoint_and_resume(tmp_path):
     subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), str(tmp_path),
                     "--out", str(curves)], check=True, capture_output=True)
     assert curves.stat().st_size > 1000
+    probed = probe_critic().probe(tmp_path / "checkpoint.pt", batches=2, batch_size=8, seed=0)
+    assert probed["hidden_dim"] == 32 and probed["episode"] == 3
+    assert all(math.isfinite(probed[k]) for k in ("q_replay", "q_policy", "reward_per_step"))
+    assert probed["value_if_forever"] == pytest.approx(probed["reward_per_step"] / 0.01, abs=0.01)
 
     resumed = Workspace(config(tmp_path, "train.episodes=5", "resume=true"))
     assert resumed.step == steps and resumed.episode == 3

@@ -6,8 +6,7 @@ device: auto            # the GPU when there is one
 lr: 1.0e-4
 batch_size: 256
 feature_dim: 50
-hidden_dim: 1024        # obs=state keeps it: at 256 an update is 8x cheaper on a CPU core, but
-                        # that critic overestimated PickPlaceCan without bound (BENCHMARKS.md)
+hidden_dim: 1024        # obs=state keeps it; agent=drqv2_state is the CPU recipe for state runs
 critic_target_tau: 0.01
 critic_layernorm: false # LayerNorm in the Q heads (RLPD's); false is DrQ-v2's critic
 update_every_steps: 2
