@@ -4,7 +4,8 @@
     python -m psl_ms.eval checkpoint=... video=outputs/eval_videos     # RecordEpisode videos
 
 The run's own config (stored in the checkpoint) rebuilds the env and agent; `key=value`
-arguments after `checkpoint=` override it (e.g. `conditions=vision`). Ends with one JSON line.
+arguments after `checkpoint=` override it (e.g. `conditions=vision`). Ends with one JSON line:
+the success rate, and for PSL the share of episodes in which each plan stage's condition held.
 """
 
 from __future__ import annotations
@@ -12,11 +13,12 @@ from __future__ import annotations
 import json
 import sys
 
+import numpy as np
 import torch
 from omegaconf import OmegaConf
 
 from psl_ms.agents import FrameStack, make_agent
-from psl_ms.train import agent_config, make_env
+from psl_ms.train import agent_config, make_env, note_stages_met
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -34,20 +36,24 @@ def main(argv: list[str] | None = None) -> dict:
     agent.load_state_dict(state["agent"])
     agent.train(False)
     stack = FrameStack(agent_cfg.get("frame_stack", 1))
-    successes = []
+    successes, met = [], []
+    stages = len(state["plan"] or []) if cfg.method == "psl" else 0
     with torch.no_grad():
         for k in range(episodes):
             obs, _ = env.reset(seed=2 * 10**9 + k)
             stacked, done = stack.reset(obs), False
+            met.append(np.zeros(stages, dtype=bool))
             while not done:
                 action = agent.act(stacked.to(agent.device), state["step"], eval_mode=True)
                 obs, _, terminated, truncated, info = env.step(action)
                 stacked = stack.step(obs)
                 done = bool((terminated | truncated).all())
+                note_stages_met(info, met[-1])
             successes.append(float(info["success_once"].float().mean()))
     env.close()
     result = {"env": env.env_id, "episodes": episodes, "trained_episodes": state["episode"],
-              "success_rate": sum(successes) / episodes}
+              "success_rate": sum(successes) / episodes,
+              "stages_met": [float(np.mean([m[s] for m in met])) for s in range(stages)]}
     print(json.dumps(result))
     return result
 

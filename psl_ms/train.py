@@ -165,16 +165,31 @@ class Pace:
 
 
 class CSVLog:
+    """Rows appended to a CSV; a file that exists keeps its header (a run resumed by newer code
+    writes the columns it always had)."""
+
     def __init__(self, path: Path):
         self.path = path
 
     def write(self, row: dict[str, Any]) -> None:
         new = not self.path.exists()
+        fields = list(row)
+        if not new:
+            with self.path.open(newline="") as f:
+                fields = next(csv.reader(f), None) or fields
         with self.path.open("a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(row))
+            writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
             if new:
                 writer.writeheader()
             writer.writerow(row)
+
+
+def note_stages_met(info: dict[str, Any], met: np.ndarray) -> None:
+    """Mark in `met` (one eval episode's, a flag per plan stage) the stages whose condition
+    held this step; `info` is PSLEnv.step's for one env. E2E has no stages and marks none."""
+    if "condition_met" in info:
+        for stage in info["stage"][info["condition_met"].to(info["stage"].device)].tolist():
+            met[stage] = True
 
 
 class Workspace:
@@ -359,28 +374,35 @@ class Workspace:
     # ------------------------------------------------------------------ eval
     @torch.no_grad()
     def evaluate(self) -> dict[str, float]:
-        """Success rate over `train.eval_episodes` episodes of the mean policy."""
+        """Success rate over `train.eval_episodes` episodes of the mean policy, and for PSL the
+        share of them in which each stage's condition held (`stage<k>_met` in eval.csv)."""
         cfg = self.cfg
         record = str(self.out / "videos" / f"ep{self.episode}") if cfg.train.video else None
         env = self._eval_env(record)
-        successes, returns = [], []
+        successes, returns, met = [], [], []
         stack = FrameStack(self.frame_stack)
+        stages = len(self.plan) if cfg.method == "psl" else 0
         for k in range(cfg.train.eval_episodes):
             obs, _ = env.reset(seed=10**9 + k)
             stacked = stack.reset(obs)
             total, done = 0.0, False
+            met.append(np.zeros(stages, dtype=bool))
             while not done:
                 action = self.agent.act(stacked.to(self.agent.device), self.step, eval_mode=True)
                 obs, reward, terminated, truncated, info = env.step(action)
                 stacked = stack.step(obs)
                 total += float(reward.sum())
                 done = bool((terminated | truncated).all())
+                note_stages_met(info, met[-1])
             successes.append(float(info["success_once"].float().mean()))
             returns.append(total)
         if record:
             env.close()
         result = {"episode": self.episode, "step": self.step,
                   "success_rate": float(np.mean(successes)), "return": float(np.mean(returns))}
+        # Where the episodes stall: the share in which each stage's condition held.
+        result |= {f"stage{s + 1}_met": float(np.mean([m[s] for m in met]))
+                   for s in range(stages)}
         self.writer.add_scalar("eval/success_rate", result["success_rate"], self.episode)
         self.writer.add_scalar("eval/return", result["return"], self.episode)
         self.eval_log.write(result)

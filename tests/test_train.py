@@ -1,5 +1,6 @@
 """Smoke runs of the training CLI on Lift with state observations (CPU, rendering off)."""
 
+import csv
 import importlib.util
 import math
 import subprocess
@@ -55,6 +56,14 @@ def test_train_eval_checkpoint_and_resume(tmp_path):
 
     evaluated = evaluate([f"checkpoint={tmp_path / 'checkpoint.pt'}", "episodes=1"])
     assert evaluated["trained_episodes"] == 3 and 0.0 <= evaluated["success_rate"] <= 1.0
+    plan = workspace.plan
+    assert len(evaluated["stages_met"]) == len(plan) >= 1
+    assert all(0.0 <= m <= 1.0 for m in evaluated["stages_met"])
+    with (tmp_path / "eval.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0])[-len(plan):] == [f"stage{k + 1}_met" for k in range(len(plan))]
+    # Success needs the last stage's condition: a success without it would be a miscount.
+    assert all(float(r[f"stage{len(plan)}_met"]) >= float(r["success_rate"]) for r in rows)
     curves = tmp_path / "curves.png"
     subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), str(tmp_path),
                     "--out", str(curves)], check=True, capture_output=True)
@@ -204,3 +213,14 @@ def test_a_bad_agent_setting_is_named_before_the_env_is_built(tmp_path, monkeypa
     monkeypatch.setattr(train, "make_env", lambda *a, **k: pytest.fail("env built first"))
     with pytest.raises(ValueError, match=r"agent.lr must be a float, got 'abc'"):
         Workspace(config(tmp_path, "agent.lr=abc"))
+
+
+def test_a_csv_log_keeps_the_header_it_was_started_with(tmp_path):
+    """A run resumed by code that logs more columns appends rows the old header can read."""
+    from psl_ms.train import CSVLog
+
+    log = CSVLog(tmp_path / "eval.csv")
+    log.write({"episode": 100, "success_rate": 0.5})
+    log.write({"episode": 200, "success_rate": 0.75, "stage1_met": 1.0})
+    assert (tmp_path / "eval.csv").read_text().splitlines() == [
+        "episode,success_rate", "100,0.5", "200,0.75"]
