@@ -200,5 +200,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCan/psl-state-sigma0.025-hidden256-qln/seed1
