@@ -13,12 +13,11 @@ from __future__ import annotations
 import json
 import sys
 
-import numpy as np
 import torch
 from omegaconf import OmegaConf
 
-from psl_ms.agents import FrameStack, make_agent
-from psl_ms.train import agent_config, make_env, note_stages_met
+from psl_ms.agents import make_agent
+from psl_ms.train import agent_config, make_env, run_eval_episodes
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -35,25 +34,13 @@ def main(argv: list[str] | None = None) -> dict:
     agent = make_agent(agent_cfg, env.frame_shape, env.action_space.shape)
     agent.load_state_dict(state["agent"])
     agent.train(False)
-    stack = FrameStack(agent_cfg.get("frame_stack", 1))
-    successes, met = [], []
     stages = len(state["plan"] or []) if cfg.method == "psl" else 0
-    with torch.no_grad():
-        for k in range(episodes):
-            obs, _ = env.reset(seed=2 * 10**9 + k)
-            stacked, done = stack.reset(obs), False
-            met.append(np.zeros(stages, dtype=bool))
-            while not done:
-                action = agent.act(stacked.to(agent.device), state["step"], eval_mode=True)
-                obs, _, terminated, truncated, info = env.step(action)
-                stacked = stack.step(obs)
-                done = bool((terminated | truncated).all())
-                note_stages_met(info, met[-1])
-            successes.append(float(info["success_once"].float().mean()))
+    # Seeds apart from training's evaluation episodes (10**9 + k), so these are held out.
+    rollout = run_eval_episodes(env, agent, agent_cfg.get("frame_stack", 1), state["step"],
+                                episodes, 2 * 10**9, stages)
     env.close()
     result = {"env": env.env_id, "episodes": episodes, "trained_episodes": state["episode"],
-              "success_rate": sum(successes) / episodes,
-              "stages_met": [float(np.mean([m[s] for m in met])) for s in range(stages)]}
+              "success_rate": rollout["success_rate"], "stages_met": rollout["stages_met"]}
     print(json.dumps(result))
     return result
 

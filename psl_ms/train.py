@@ -184,12 +184,31 @@ class CSVLog:
             writer.writerow(row)
 
 
-def note_stages_met(info: dict[str, Any], met: np.ndarray) -> None:
-    """Mark in `met` (one eval episode's, a flag per plan stage) the stages whose condition
-    held this step; `info` is PSLEnv.step's for one env. E2E has no stages and marks none."""
-    if "condition_met" in info:
-        for stage in info["stage"][info["condition_met"].to(info["stage"].device)].tolist():
-            met[stage] = True
+@torch.no_grad()
+def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: int,
+                      episodes: int, first_seed: int, stages: int) -> dict[str, Any]:
+    """Roll out the mean policy for `episodes` seeded episodes on a one-env `env`: the success
+    rate, the mean return, and per plan stage the share of episodes in which its condition held
+    (where the episodes stall). Training's evaluation and `psl_ms.eval` both read this."""
+    stack = FrameStack(frame_stack)
+    successes, returns = [], []
+    met = np.zeros((episodes, stages), dtype=bool)
+    for k in range(episodes):
+        obs, _ = env.reset(seed=first_seed + k)
+        stacked, total, done = stack.reset(obs), 0.0, False
+        while not done:
+            action = agent.act(stacked.to(agent.device), step, eval_mode=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            stacked = stack.step(obs)
+            total += float(reward.sum())
+            done = bool((terminated | truncated).all())
+            if "condition_met" in info:  # PSL: mark the stages whose condition held this step
+                held = info["condition_met"].to(info["stage"].device)
+                met[k, info["stage"][held].tolist()] = True
+        successes.append(float(info["success_once"].float().mean()))
+        returns.append(total)
+    return {"success_rate": float(np.mean(successes)), "return": float(np.mean(returns)),
+            "stages_met": met.mean(axis=0).tolist()}
 
 
 class Workspace:
@@ -379,30 +398,14 @@ class Workspace:
         cfg = self.cfg
         record = str(self.out / "videos" / f"ep{self.episode}") if cfg.train.video else None
         env = self._eval_env(record)
-        successes, returns, met = [], [], []
-        stack = FrameStack(self.frame_stack)
         stages = len(self.plan) if cfg.method == "psl" else 0
-        for k in range(cfg.train.eval_episodes):
-            obs, _ = env.reset(seed=10**9 + k)
-            stacked = stack.reset(obs)
-            total, done = 0.0, False
-            met.append(np.zeros(stages, dtype=bool))
-            while not done:
-                action = self.agent.act(stacked.to(self.agent.device), self.step, eval_mode=True)
-                obs, reward, terminated, truncated, info = env.step(action)
-                stacked = stack.step(obs)
-                total += float(reward.sum())
-                done = bool((terminated | truncated).all())
-                note_stages_met(info, met[-1])
-            successes.append(float(info["success_once"].float().mean()))
-            returns.append(total)
+        rollout = run_eval_episodes(env, self.agent, self.frame_stack, self.step,
+                                    cfg.train.eval_episodes, 10**9, stages)
         if record:
             env.close()
         result = {"episode": self.episode, "step": self.step,
-                  "success_rate": float(np.mean(successes)), "return": float(np.mean(returns))}
-        # Where the episodes stall: the share in which each stage's condition held.
-        result |= {f"stage{s + 1}_met": float(np.mean([m[s] for m in met]))
-                   for s in range(stages)}
+                  "success_rate": rollout["success_rate"], "return": rollout["return"]}
+        result |= {f"stage{s + 1}_met": m for s, m in enumerate(rollout["stages_met"])}
         self.writer.add_scalar("eval/success_rate", result["success_rate"], self.episode)
         self.writer.add_scalar("eval/return", result["return"], self.episode)
         self.eval_log.write(result)
