@@ -169,6 +169,37 @@ def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
     assert task.agent.is_grasping(nut).all()  # still in the hand after the jump
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_square_nut_arrives_square_to_its_peg_and_drops_on_it(make_env, seed):
+    """The hand comes to its rest yaw (whole quarter turns) for a place, as the official code
+    places at the reset orientation: whatever the nut's spawn yaw, it comes square to the peg,
+    whose hole clears it by 0.15 mm at 45°, and falls onto the peg when the hand opens."""
+    import math
+
+    from psl_ms.sequencing.sequencer import Sequencer
+    from psl_ms.tasks.base import quaternion_yaw
+    from psl_ms.tasks.oracle import Oracle
+
+    env = make_env("NutAssemblySquare-v1", control_mode="pd_ee_pose")
+    env.reset(seed=seed)
+    task = env.unwrapped
+    nut = task.nut_actors["gold_nut"]
+    oracle = Oracle.for_env(env)
+    spawn = float(quaternion_yaw(nut.pose.q)[0])
+    oracle.pick(task.handle_position("gold_nut")[0].numpy(), spawn + math.pi / 2, lift_z=0.08)
+    assert task.agent.is_grasping(nut).all()
+
+    outcome = Sequencer(task, {"motion": {"mode": "teleport"}}).move_to(
+        "gold peg", "place", torch.tensor([0]), held="gold nut")
+    assert outcome.reached.all()
+    off_square = float(quaternion_yaw(nut.pose.q)[0]) % (math.pi / 2)
+    assert min(off_square, math.pi / 2 - off_square) < math.radians(3)
+    peg = task.peg_position("gold_nut")[0]
+    assert torch.linalg.norm(nut.pose.p[0, :2] - peg[:2]) < 0.005
+    oracle.grip(task.agent.tcp_pose.p[0].numpy(), oracle.tcp()[1], 1.0, steps=20)
+    assert float(nut.pose.p[0, 2]) < task.peg_top - 0.02  # down the peg, not resting on it
+
+
 @pytest.mark.parametrize("estimates", ["sim", "vision"])
 def test_nut_grasps_close_over_the_handle(make_env, estimates):
     from psl_ms.sequencing.sequencer import Sequencer

@@ -188,7 +188,7 @@ class Sequencer:
         estimate of the region and of the held object."""
         if condition == "place":
             est = self.estimate(label)
-            closing = self._current_closing_yaw()  # keep the held object's orientation
+            closing = self._current_closing_yaw()  # the hand's yaw now; `_carry` turns it
             carries = (self._carry(held, est.position, turns) if held is not None
                        else [(0.0, 0.0)] * len(turns))
             poses = []
@@ -214,13 +214,18 @@ class Sequencer:
     def _carry(self, held: str, region: torch.Tensor,
                extras: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """For each of `extras`: the TCP shift (B, 2) from the region that puts a held object's
-        centre over it, and the turn (B,) about the vertical that goes with it: the object
-        swings (in `place_turn` steps, plus that many extra steps) so the TCP sits on the
-        robot's side of the region, within reach. Envs whose hand holds nothing get neither."""
+        centre over it, and the turn (B,) about the vertical that goes with it.
+
+        The object turns square to the robot's axes (its yaw a whole number of `place_turn`
+        steps from the base's), to the one that brings the TCP nearest the robot's side of the
+        region (within reach), then that many extra steps. The official code places at the
+        reset orientation to the same end: a nut held by its handle arrives square to its peg,
+        whatever its spawn yaw (a square nut at 45° clears its peg by 0.15 mm). Envs whose hand
+        holds nothing get neither; an object with no estimate turns from the hand's yaw."""
         task = self.task
         grasped = task.agent.is_grasping(task.vocabulary[held][0])
-        lever = (task.agent.tcp_pose.p - self.estimate(held, self.motion.part(self.task)).position
-                 )[:, :2]
+        est = self.estimate(held, self.motion.part(self.task))
+        lever = (task.agent.tcp_pose.p - est.position)[:, :2]
         # A small held object can vanish inside the hand from both cameras (a bread slice):
         # with no estimate, it is taken to sit where the grasp closed, under the TCP.
         lever = torch.where(torch.isfinite(lever), lever, 0.0)
@@ -231,10 +236,12 @@ class Sequencer:
             home = task.agent.robot.pose.p[:, :2].to(lever) - region[:, :2]
             want = torch.atan2(home[:, 1], home[:, 0]) - torch.atan2(lever[:, 1], lever[:, 0])
             want = torch.remainder(want + math.pi, 2 * math.pi) - math.pi
-            base = torch.round(want / step)
+            square = quaternion_yaw(task.agent.robot.pose.q).to(lever) - est.yaw.to(lever)
+            square = torch.remainder(torch.where(torch.isfinite(square), square, 0.0), step)
+            base = square + step * torch.round((want - square) / step)
         out = []
         for extra in extras:
-            turn = step * (base + extra) if step > 0 else base
+            turn = base + step * extra
             c, s = torch.cos(turn), torch.sin(turn)
             swung = torch.stack([c * lever[:, 0] - s * lever[:, 1],
                                  s * lever[:, 0] + c * lever[:, 1]], -1)

@@ -40,7 +40,7 @@ motion:
   level_max_joint_step: 0.3    # rad; more: IK jumped branch, give up on the level carry
   handle_slab: 0.025           # m, depth of each end's slab compared for a handle
   handle_inset: 0.018          # m in from the handle's tip: fingers clear of the nut's ring
-  place_turn: 1.5707963267948966  # rad steps a held object may turn for a place (π/2); 0: never
+  place_turn: 1.5707963267948966  # rad; a held object turns to the robot's axes + k steps for a place; 0: never
   place_turn_min_lever: 0.02   # m, objects held closer than this to their centre are not turned
   device: cpu
 

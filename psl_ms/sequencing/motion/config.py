@@ -82,8 +82,9 @@ class MotionConfig:
     handle_inset: float
     """Distance (m) in from the handle's tip where the fingers close."""
     place_turn: float
-    """Steps (rad) in which a held object may turn about the vertical on its way to a place so
-    the TCP sits on the robot's side of the region (π/2 keeps square objects square); 0: never."""
+    """Steps (rad) in which a held object turns about the vertical on its way to a place: it
+    ends a whole number of steps from the robot base's yaw, the TCP on the robot's side of the
+    region (π/2: a nut arrives square to the robot's axes, and to its peg); 0: never turns."""
     place_turn_min_lever: float
     """Objects held closer than this (m) to their centre are not turned."""
     device: str

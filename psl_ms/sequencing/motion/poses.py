@@ -2,8 +2,8 @@
 keep their own copy in `tasks/oracle.py`: tasks do not import the pipeline).
 
 A top-down TCP points straight down (TCP z = world −z) with the fingers closing along a world
-yaw (TCP y = (cos yaw, sin yaw, 0)): the rotation Rz(yaw + π/2)·Rx(π). At closing yaw −π/2 this
-is ManiSkill's rest orientation of the Panda's TCP.
+yaw (TCP y = (cos yaw, sin yaw, 0)): the rotation Rz(yaw + π/2)·Rx(π). At closing yaw 0 this is
+the Panda's TCP at the table scene's rest pose (joint 7 at −π/4).
 """
 
 from __future__ import annotations
