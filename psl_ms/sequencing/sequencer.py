@@ -10,8 +10,9 @@ against the camera point cloud, executed through the joint controller).
 
 Targets follow the official code: a top-down TCP over the estimate with the fingers closing
 across the object's principal axis (yaw + π/2), raised by a per-task offset for grasps and by
-`place_offset` for places. A part the task approaches horizontally (`PSLTaskEnv.approach`)
-gets a TCP pointing that way, the offset short of it.
+`place_offset` for places, where a held object comes square to the robot's axes as at the
+official code's reset orientation. A part the task approaches horizontally
+(`PSLTaskEnv.approach`) gets a TCP pointing that way, the offset short of it.
 """
 
 from __future__ import annotations
