@@ -197,7 +197,9 @@ def test_a_square_nut_arrives_square_to_its_peg_and_drops_on_it(make_env, seed):
     peg = task.peg_position("gold_nut")[0]
     assert torch.linalg.norm(nut.pose.p[0, :2] - peg[:2]) < 0.005
     oracle.grip(task.agent.tcp_pose.p[0].numpy(), oracle.tcp()[1], 1.0, steps=20)
-    assert float(nut.pose.p[0, 2]) < task.peg_top - 0.02  # down the peg, not resting on it
+    # Down the peg, not resting on its top nor fallen beside it (the hole clears it by 6.75 mm).
+    assert float(nut.pose.p[0, 2]) < task.peg_top - 0.02
+    assert torch.linalg.norm(nut.pose.p[0, :2] - peg[:2]) < 0.007
 
 
 @pytest.mark.parametrize("estimates", ["sim", "vision"])
