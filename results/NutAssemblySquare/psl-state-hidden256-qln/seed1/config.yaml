@@ -200,4 +200,4 @@ train:
   log_every: 1000
   torch_threads: 1
 resume: false
-out_dir: /root/psl-runs/NutAssemblySquare/psl-state-hidden256-qln/seed1
+out_dir: /root/psl-runs/NutAssemblySquare/psl-state-hidden256-qln-squared/seed1
