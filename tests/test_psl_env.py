@@ -202,6 +202,31 @@ def test_a_square_nut_arrives_square_to_its_peg_and_drops_on_it(make_env, seed):
     assert torch.linalg.norm(nut.pose.p[0, :2] - peg[:2]) < 0.007
 
 
+def test_with_vision_a_held_nut_turns_square_by_the_hand(make_env):
+    """The global cameras see little of a nut in the hand (its yaw from them was 36° off on this
+    seed), so with vision estimates the place reads the nut's yaw off the hand that grasped it."""
+    import math
+
+    from psl_ms.sequencing.sequencer import Sequencer
+    from psl_ms.tasks.base import quaternion_yaw
+    from psl_ms.tasks.oracle import Oracle
+
+    env = make_env("NutAssemblySquare-v1", control_mode="pd_ee_pose", render_backend="cpu",
+                   sensor_configs={c: dict(width=128, height=128)
+                                   for c in ("global_left", "global_right")})
+    env.reset(seed=1)
+    task = env.unwrapped
+    nut = task.nut_actors["gold_nut"]
+    spawn = float(quaternion_yaw(nut.pose.q)[0])
+    Oracle.for_env(env).pick(task.handle_position("gold_nut")[0].numpy(), spawn + math.pi / 2,
+                             lift_z=0.08)
+    outcome = Sequencer(task, {"estimates": "vision", "motion": {"mode": "teleport"}}).move_to(
+        "gold peg", "place", torch.tensor([0]), held="gold nut")
+    assert outcome.reached.all()
+    off_square = float(quaternion_yaw(nut.pose.q)[0]) % (math.pi / 2)
+    assert min(off_square, math.pi / 2 - off_square) < math.radians(6)
+
+
 @pytest.mark.parametrize("estimates", ["sim", "vision"])
 def test_nut_grasps_close_over_the_handle(make_env, estimates):
     from psl_ms.sequencing.sequencer import Sequencer

@@ -237,7 +237,7 @@ class Sequencer:
             home = task.agent.robot.pose.p[:, :2].to(lever) - region[:, :2]
             want = torch.atan2(home[:, 1], home[:, 0]) - torch.atan2(lever[:, 1], lever[:, 0])
             want = torch.remainder(want + math.pi, 2 * math.pi) - math.pi
-            square = quaternion_yaw(task.agent.robot.pose.q).to(lever) - est.yaw.to(lever)
+            square = quaternion_yaw(task.agent.robot.pose.q).to(lever) - self._held_yaw(est)
             square = torch.remainder(torch.where(torch.isfinite(square), square, 0.0), step)
             base = square + step * torch.round((want - square) / step)
         out = []
@@ -250,6 +250,15 @@ class Sequencer:
             swung = torch.where(small[:, None], lever, swung)
             out.append((torch.where(grasped[:, None], swung, 0.0), turn))
         return out
+
+    def _held_yaw(self, held: Estimate) -> torch.Tensor:
+        """Yaw of a held object: its estimate's from the simulator, which is exact even where the
+        policy turned the hand while grasping. The global cameras see little of an object in
+        the hand (a held nut's yaw from them was 4-36° off), so with vision it is read off the
+        hand, which closed across the object's axis (yaw + π/2) as the grasp target put it."""
+        if isinstance(self.estimator, VisionEstimator):
+            return self._current_closing_yaw() - math.pi / 2
+        return held.yaw
 
     def _current_closing_yaw(self) -> torch.Tensor:
         """Yaw of the TCP's closing axis (its y), read from the quaternion's rotation matrix's
