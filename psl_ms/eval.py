@@ -34,10 +34,9 @@ def main(argv: list[str] | None = None) -> dict:
     agent = make_agent(agent_cfg, env.frame_shape, env.action_space.shape)
     agent.load_state_dict(state["agent"])
     agent.train(False)
-    stages = len(state["plan"] or []) if cfg.method == "psl" else 0
     # Seeds apart from training's evaluation episodes (10**9 + k), so these are held out.
     rollout = run_eval_episodes(env, agent, agent_cfg.get("frame_stack", 1), state["step"],
-                                episodes, 2 * 10**9, stages)
+                                episodes, 2 * 10**9)
     env.close()
     result = {"env": env.env_id, "episodes": episodes, "trained_episodes": state["episode"],
               "success_rate": rollout["success_rate"], "stages_met": rollout["stages_met"]}

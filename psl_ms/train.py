@@ -186,11 +186,13 @@ class CSVLog:
 
 @torch.no_grad()
 def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: int,
-                      episodes: int, first_seed: int, stages: int) -> dict[str, Any]:
+                      episodes: int, first_seed: int) -> dict[str, Any]:
     """Roll out the mean policy for `episodes` seeded episodes on a one-env `env`: the success
     rate, the mean return, and per plan stage the share of episodes in which its condition held
-    (where the episodes stall). Training's evaluation and `psl_ms.eval` both read this."""
+    (where the episodes stall; E2E has no stages). Training's evaluation and `psl_ms.eval` both
+    read this."""
     stack = FrameStack(frame_stack)
+    stages = len(env.plan) if isinstance(env, PSLEnv) else 0
     successes, returns = [], []
     met = np.zeros((episodes, stages), dtype=bool)
     for k in range(episodes):
@@ -398,9 +400,8 @@ class Workspace:
         cfg = self.cfg
         record = str(self.out / "videos" / f"ep{self.episode}") if cfg.train.video else None
         env = self._eval_env(record)
-        stages = len(self.plan) if cfg.method == "psl" else 0
         rollout = run_eval_episodes(env, self.agent, self.frame_stack, self.step,
-                                    cfg.train.eval_episodes, 10**9, stages)
+                                    cfg.train.eval_episodes, 10**9)
         if record:
             env.close()
         result = {"episode": self.episode, "step": self.step,
