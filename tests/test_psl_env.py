@@ -137,20 +137,28 @@ def test_runs_alike(a, b, alike):
     assert runs_alike(a, b) is alike and runs_alike(b, a) is alike
 
 
-def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
+def nut_in_hand(make_env, env_id: str, key: str, seed: int, **kwargs):
+    """A nut task whose nut `key` the oracle has picked by its handle (a privileged scripted
+    grasp, closing across the nut's yaw) and lifted: (task, the nut's actor, the oracle)."""
     import math
 
-    from psl_ms.sequencing.sequencer import Sequencer
     from psl_ms.tasks.base import quaternion_yaw
     from psl_ms.tasks.oracle import Oracle
 
-    env = make_env("NutAssemblyRound-v1", control_mode="pd_ee_pose")
-    env.reset(seed=0)
+    env = make_env(env_id, control_mode="pd_ee_pose", **kwargs)
+    env.reset(seed=seed)
     task = env.unwrapped
-    nut = task.nut_actors["silver_nut"]
-    oracle = Oracle.for_env(env)  # a privileged scripted grasp and lift
-    handle = task.handle_position("silver_nut")[0].numpy()
-    oracle.pick(handle, float(quaternion_yaw(nut.pose.q)[0]) + math.pi / 2, lift_z=0.08)
+    nut = task.nut_actors[key]
+    oracle = Oracle.for_env(env)
+    oracle.pick(task.handle_position(key)[0].numpy(),
+                float(quaternion_yaw(nut.pose.q)[0]) + math.pi / 2, lift_z=0.08)
+    return task, nut, oracle
+
+
+def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
+    from psl_ms.sequencing.sequencer import Sequencer
+
+    task, nut, oracle = nut_in_hand(make_env, "NutAssemblyRound-v1", "silver_nut", seed=0)
     assert task.agent.is_grasping(nut).all()
     lever = (nut.pose.p - task.agent.tcp_pose.p)[0]
     assert lever[:2].norm() > 0.04  # held by the handle, 6 cm from the nut's centre
@@ -171,22 +179,15 @@ def test_teleport_to_a_place_stage_carries_the_grasped_nut(make_env):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_square_nut_arrives_square_to_its_peg_and_drops_on_it(make_env, seed):
-    """The hand comes to its rest yaw (whole quarter turns) for a place, as the official code
-    places at the reset orientation: whatever the nut's spawn yaw, it comes square to the peg,
-    whose hole clears it by 0.15 mm at 45°, and falls onto the peg when the hand opens."""
+    """A place turns the held nut square to the robot's axes (whole quarter turns), as the
+    official code places at the reset orientation: whatever the nut's spawn yaw, it comes square
+    to the peg, whose hole clears it by 0.15 mm at 45°, and falls onto it when the hand opens."""
     import math
 
     from psl_ms.sequencing.sequencer import Sequencer
     from psl_ms.tasks.base import quaternion_yaw
-    from psl_ms.tasks.oracle import Oracle
 
-    env = make_env("NutAssemblySquare-v1", control_mode="pd_ee_pose")
-    env.reset(seed=seed)
-    task = env.unwrapped
-    nut = task.nut_actors["gold_nut"]
-    oracle = Oracle.for_env(env)
-    spawn = float(quaternion_yaw(nut.pose.q)[0])
-    oracle.pick(task.handle_position("gold_nut")[0].numpy(), spawn + math.pi / 2, lift_z=0.08)
+    task, nut, oracle = nut_in_hand(make_env, "NutAssemblySquare-v1", "gold_nut", seed)
     assert task.agent.is_grasping(nut).all()
 
     outcome = Sequencer(task, {"motion": {"mode": "teleport"}}).move_to(
@@ -209,17 +210,11 @@ def test_with_vision_a_held_nut_turns_square_by_the_hand(make_env):
 
     from psl_ms.sequencing.sequencer import Sequencer
     from psl_ms.tasks.base import quaternion_yaw
-    from psl_ms.tasks.oracle import Oracle
 
-    env = make_env("NutAssemblySquare-v1", control_mode="pd_ee_pose", render_backend="cpu",
-                   sensor_configs={c: dict(width=128, height=128)
-                                   for c in ("global_left", "global_right")})
-    env.reset(seed=1)
-    task = env.unwrapped
-    nut = task.nut_actors["gold_nut"]
-    spawn = float(quaternion_yaw(nut.pose.q)[0])
-    Oracle.for_env(env).pick(task.handle_position("gold_nut")[0].numpy(), spawn + math.pi / 2,
-                             lift_z=0.08)
+    task, nut, _ = nut_in_hand(make_env, "NutAssemblySquare-v1", "gold_nut", seed=1,
+                               render_backend="cpu",
+                               sensor_configs={c: dict(width=128, height=128)
+                                               for c in ("global_left", "global_right")})
     outcome = Sequencer(task, {"estimates": "vision", "motion": {"mode": "teleport"}}).move_to(
         "gold peg", "place", torch.tensor([0]), held="gold nut")
     assert outcome.reached.all()
