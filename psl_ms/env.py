@@ -7,8 +7,9 @@ stages. Batched like ManiSkill (`num_envs` on the GPU sim, each env with its own
 over the same task and observations: no plan, no sequencing, the task's own horizon.
 
 Observations for the policy (`obs`): `wrist` (the 84×84 hand camera, the paper's choice),
-`global` (one global view, resized), `both` (channels stacked), or `state` (the task's state
-vector; privileged, for fast CPU runs and tests).
+`global` (one global view, resized), `both` (channels stacked), `state` (the task's state
+vector; privileged, for fast CPU runs and tests), or `local` (privileged state framed as the
+wrist camera frames the scene: only what is near the hand, relative to it; `TaskView.local`).
 """
 
 from __future__ import annotations
@@ -32,8 +33,13 @@ from psl_ms.sequencing.sequencer import Sequencer, looks
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import Plan
 
-OBS_MODES = ("wrist", "global", "both", "state")
+OBS_MODES = ("wrist", "global", "both", "state", "local")
+STATE_OBS = ("state", "local")
+"""The observations that are vectors of privileged state, not pixels."""
 GLOBAL_CAMERAS = ("global_left", "global_right")
+LOCAL_HAND, LOCAL_PER_LABEL = 7, 8
+"""`obs=local`'s widths: the hand (height, quaternion, two fingers); per label (in view, offset,
+quaternion)."""
 
 
 def runs_alike(a: Sequence[tuple[str, str]], b: Sequence[tuple[str, str]]) -> bool:
@@ -67,13 +73,13 @@ class TaskView:
                  global_size: int | None = None, cameras: bool = False,
                  reward_mode: str = "normalized_dense", sim_backend: str = "auto",
                  render_backend: str | None = None, record_dir: str | None = None,
-                 ignore_terminations: bool = False):
+                 ignore_terminations: bool = False, local_radius: float = 0.2):
         if obs not in OBS_MODES:
             raise ValueError(f"obs must be one of {OBS_MODES}, got {obs!r}")
         self.env_id = resolve(env)
-        self.obs_mode, self.image_size = obs, image_size
+        self.obs_mode, self.image_size, self.local_radius = obs, image_size, local_radius
         self.needs_globals = cameras or obs in ("global", "both")
-        pixels = obs != "state" or self.needs_globals or record_dir is not None
+        pixels = obs not in STATE_OBS or self.needs_globals or record_dir is not None
         if sim_backend == "auto":
             sim_backend = "physx_cuda" if torch.cuda.is_available() else "physx_cpu"
         if render_backend is None:
@@ -128,6 +134,8 @@ class TaskView:
     def _frame_shape(self) -> tuple[int, ...]:
         if self.obs_mode == "state":
             return tuple(self.task.single_observation_space.shape)
+        if self.obs_mode == "local":
+            return (LOCAL_HAND + LOCAL_PER_LABEL * len(self.task.vocabulary),)
         channels = 6 if self.obs_mode == "both" else 3
         return (channels, self.image_size, self.image_size)
 
@@ -139,11 +147,31 @@ class TaskView:
                 task_obs = self.task.get_obs(None if getattr(self.task, "obs_reads_info", True)
                                              else {})
             return task_obs.to(self.device)
+        if self.obs_mode == "local":
+            return self.local()
         names = {"wrist": ["hand_camera"], "global": ["global_left"],
                  "both": ["hand_camera", "global_left"]}[self.obs_mode]
         views = capture_cameras(self.task, names, textures=("rgb",))["sensor_data"]
         frames = [self._resize(views[n]["rgb"]) for n in names]
         return torch.cat(frames, dim=1)
+
+    def local(self) -> torch.Tensor:
+        """`obs=local` (B, 7 + 8 × labels): the state a wrist camera shows. The hand's height,
+        orientation and finger opening; then, per label (sorted), whether it is within
+        `local_radius` of the TCP and, where it is, its offset from the TCP (to its grasp site,
+        where it has one) and its orientation; zeros where it is not. The task's `state` holds
+        every object's absolute pose, so a policy from it sees the whole scene at every stage:
+        a nut already on its peg across the table makes grasping the next nut look unlike
+        grasping the first, which a wrist camera over the next nut never shows."""
+        task = self.task
+        tcp = task.agent.tcp_pose
+        parts = [tcp.p[:, 2:], tcp.q, task.agent.robot.get_qpos()[:, -2:]]
+        for label in sorted(task.vocabulary):
+            pose, site = task.object_pose(label), task.grasp_site(label)
+            offset = (pose.p if site is None else site) - tcp.p
+            near = (torch.linalg.norm(offset, dim=-1, keepdim=True) < self.local_radius).float()
+            parts += [near, offset * near, pose.q * near]
+        return torch.cat(parts, dim=-1).to(self.device)
 
     def _resize(self, rgb: torch.Tensor) -> torch.Tensor:
         img = rgb.to(self.device).permute(0, 3, 1, 2)
@@ -172,7 +200,7 @@ class PSLEnv(TaskView):
                  condition_cfg: Mapping[str, Any] | None = None,
                  reward_mode: str = "normalized_dense", sim_backend: str = "auto",
                  render_backend: str | None = None, record_dir: str | None = None,
-                 ignore_terminations: bool = False):
+                 ignore_terminations: bool = False, local_radius: float = 0.2):
         if termination not in ("conditions", "timeout"):
             raise ValueError(f"termination must be conditions or timeout, got {termination!r}")
         if conditions not in ("sim", "vision"):
@@ -180,7 +208,8 @@ class PSLEnv(TaskView):
         sequencer = dict(sequencer or {})
         cameras = conditions == "vision" or looks(sequencer)
         super().__init__(env, num_envs, obs, image_size, global_size, cameras, reward_mode,
-                         sim_backend, render_backend, record_dir, ignore_terminations)
+                         sim_backend, render_backend, record_dir, ignore_terminations,
+                         local_radius)
         self.termination, self.stage_horizon = termination, stage_horizon
         self._plan: Plan = tuple(tuple(step) for step in (plan or self.task.reference_plan))
         if not self._plan:
@@ -233,7 +262,8 @@ class PSLEnv(TaskView):
         idx = self._reset_task(seed, env_idx)
         self.stage[idx] = 0
         self.stage_steps[idx] = 0
-        return self.observe(), self._sequence(idx)
+        info = self._sequence(idx)  # before observing: the first frame is the first stage's
+        return self.observe(), info
 
     def step(self, action) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, dict]:
         task_obs, reward, success = self._step_task(action)
@@ -284,9 +314,11 @@ class E2EEnv(TaskView):
                  horizon: int | None = None, image_size: int = 84,
                  global_size: int | None = None, reward_mode: str = "normalized_dense",
                  sim_backend: str = "auto", render_backend: str | None = None,
-                 record_dir: str | None = None, ignore_terminations: bool = False):
+                 record_dir: str | None = None, ignore_terminations: bool = False,
+                 local_radius: float = 0.2):
         super().__init__(env, num_envs, obs, image_size, global_size, False, reward_mode,
-                         sim_backend, render_backend, record_dir, ignore_terminations)
+                         sim_backend, render_backend, record_dir, ignore_terminations,
+                         local_radius)
         self.horizon = horizon or gym.spec(self.env_id).max_episode_steps or 200
         self.elapsed = torch.zeros(num_envs, dtype=torch.long, device=self.device)
 

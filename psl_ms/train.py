@@ -39,7 +39,7 @@ from torch.utils.tensorboard import SummaryWriter
 from tqdm import tqdm
 
 from psl_ms.agents import FrameStack, check_agent_config, make_agent, make_replay
-from psl_ms.env import E2EEnv, PSLEnv
+from psl_ms.env import STATE_OBS, E2EEnv, PSLEnv
 from psl_ms.tasks import resolve
 from psl_ms.tasks.names import registered
 
@@ -54,7 +54,7 @@ class NonFiniteLoss(RuntimeError):
 def agent_config(cfg: DictConfig) -> dict[str, Any]:
     """The agent's settings, type-checked with each key named (before anything is built)."""
     agent = OmegaConf.to_container(cfg.agent, resolve=True)
-    if cfg.obs == "state":
+    if cfg.obs in STATE_OBS:
         agent.update(STATE_AGENT)
     return check_agent_config(agent)
 
@@ -84,7 +84,8 @@ def make_env(cfg: DictConfig, plan: Plan | None = None,
     common = dict(num_envs=cfg.num_envs, obs=cfg.obs, image_size=cfg.image_size,
                   global_size=cfg.global_size, reward_mode=cfg.reward_mode,
                   sim_backend=cfg.sim_backend, record_dir=record_dir,
-                  ignore_terminations=after_success(cfg) == "continue")
+                  ignore_terminations=after_success(cfg) == "continue",
+                  local_radius=cfg.get("local_radius", 0.2))
     if cfg.method == "e2e":
         return E2EEnv(cfg.env, horizon=cfg.e2e_horizon, **common)
     if cfg.method != "psl":
@@ -247,7 +248,7 @@ class Workspace:
         self.recent_success: deque[float] = deque(maxlen=20)
         if state is not None:
             self.load(state)
-        if cfg.obs != "state" and not torch.cuda.is_available():
+        if cfg.obs not in STATE_OBS and not torch.cuda.is_available():
             tqdm.write(self._cpu_cost())
         # What this run is, read once (git, /proc/cpuinfo): every checkpoint writes it again.
         self._run_info = {

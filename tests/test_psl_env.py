@@ -289,6 +289,38 @@ def test_wrist_observation_is_an_84px_uint8_frame():
         env.close()
 
 
+def test_local_observation_shows_what_is_near_the_hand_and_nothing_else():
+    """`obs=local`: grasping the gold nut looks the same whether the silver nut lies on the
+    table or sits on its peg across it, as it does through the wrist camera."""
+    from mani_skill.utils.structs.pose import Pose
+
+    env = PSLEnv("NutAssembly", plan=[("gold nut", "grasp")], obs="local", conditions="sim")
+    try:
+        obs, _ = env.reset(seed=0)
+        task = env.task
+        assert obs.shape == (1, *env.frame_shape) == (1, 7 + 8 * 4)
+        hand = tcp(env)
+        assert obs[0, 0] == pytest.approx(float(hand[2]))
+        labels = sorted(task.vocabulary)  # gold nut, gold peg, silver nut, silver peg
+        per = obs[0, 7:].view(len(labels), 8)
+        gold = per[labels.index("gold nut")]
+        assert gold[0] == 1
+        assert torch.allclose(gold[1:4], task.grasp_site("gold nut")[0] - hand, atol=1e-5)
+        assert torch.allclose(gold[4:], task.object_pose("gold nut").q[0], atol=1e-6)
+        far = torch.linalg.norm(task.object_pose("silver nut").p[0] - hand)
+        assert far > env.local_radius
+        assert (per[labels.index("silver nut")] == 0).all()
+
+        silver = task.nut_actors["silver_nut"]
+        lying = silver.pose.p.clone()
+        peg = task.peg_position("silver_nut")
+        silver.set_pose(Pose.create_from_pq(peg + torch.tensor([0.0, 0.0, 0.02]), silver.pose.q))
+        assert torch.linalg.norm(silver.pose.p - lying) > 0.1  # what `obs=state` would show
+        assert torch.equal(env.observe(), obs)
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("overrides", [None, {"place": {"xy_box": [0.01, 0.01]}}])
 def test_task_condition_params_judge_a_place_in_its_compartment(overrides):
     """The compartment's extent comes from the task's own geometry (robosuite's `not_in_bin`,

@@ -10,7 +10,9 @@ defaults:
 env: NutAssembly
 seed: 1
 method: psl              # psl | e2e (DrQ-v2 on a global view, no plan, no sequencing)
-obs: wrist               # wrist | global | both | state (privileged; picks the MLP encoder)
+obs: wrist               # wrist | global | both | state | local (state: privileged, the MLP
+                         # encoder; local: the part of it near the hand, as the wrist camera sees)
+local_radius: 0.2        # obs=local: objects this far (m) from the TCP are out of view
 plan: reference          # reference (the task's Appendix F plan) | llm (the Planning module)
 num_envs: 1              # >1 needs the GPU sim (sim_backend=physx_cuda)
 sim_backend: auto        # physx_cuda where a GPU is, else physx_cpu
