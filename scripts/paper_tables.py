@@ -9,8 +9,9 @@ Default mode ends with one JSON line: psl-ms cells filled, not run and not imple
 paper's numbers are transcribed from /work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4 and
 §4.2's termination-condition ablation) as the paper prints them. A psl-ms cell is the final eval
 success (mean ± std over seeds, at the last episode every seed reached), the episode it was
-reached at, the observations (`state` is privileged simulator state; the paper's runs are from
-pixels) and, where the seed-mean curve reached 0.8, the first episode it did and the hours.
+reached at, the observations (`state` is privileged simulator state, `local` the part of it near
+the hand; the paper's runs are from pixels) and, where the seed-mean curve reached 0.8, the
+first episode it did and the hours.
 
 `collect` copies eval.csv, metadata.json and config.yaml (never checkpoints, replay or videos)
 into results/<task>/<method>-<obs>[-variant]/seed<k>/, the folder derived from the run's
@@ -42,8 +43,10 @@ RESULTS = ROOT / "results"
 THRESHOLD = 0.8
 NOT_RUN = "not run"
 NOT_IMPLEMENTED = "—"
-PIXEL_FIRST = {"psl": ("wrist", "both", "global", "state"),
-               "e2e": ("global", "both", "wrist", "state")}
+PIXEL_FIRST = {"psl": ("wrist", "both", "global", "local", "state"),
+               "e2e": ("global", "both", "wrist", "local", "state")}
+STATE_OBS = {"state": "**state**", "local": "**local state**"}
+"""The privileged observations, as a cell names them (`local`: the state near the hand)."""
 LEARNERS = ("psl", "e2e")
 DRQV2_HIDDEN = 1024
 """DrQ-v2's actor/critic width, the paper's; runs with another are shown with theirs."""
@@ -170,7 +173,7 @@ class Group:
     task: str
     name: str
     method: str   # psl | e2e | saycan
-    obs: str      # state | wrist | global | both; saycan: "<estimates>-<mode>"
+    obs: str      # state | local | wrist | global | both; saycan: "<estimates>-<mode>"
     sigma: float
     timeout: bool
     other: tuple[str, ...]
@@ -186,14 +189,14 @@ class Group:
     def privileged(self) -> bool:
         if self.method == "saycan":
             return self.obs.startswith("sim")
-        return self.obs == "state"
+        return self.obs in STATE_OBS
 
     def label(self) -> str:
         if self.method == "saycan":
             estimates, mode = self.obs.split("-")
             text = f"{'**state**' if estimates == 'sim' else 'vision'} poses, {mode}"
         else:
-            text = "**state**" if self.obs == "state" else self.obs
+            text = STATE_OBS.get(self.obs, self.obs)
             seqs = {(r.meta.get("seq") or {}).get("estimates") for r in self.runs} - {None}
             if self.method == "psl" and seqs == {"sim"}:
                 text += ", sim poses"
@@ -373,7 +376,8 @@ class Tables:
         out = [f"## {title}", "", f"Paper: {source}.", "", *lines, ""]
         if self.privileged:
             out += ["**psl-ms cells marked `state` are from privileged simulator state "
-                    "(observations, or SayCan's pose estimates); the paper's are from pixels.**",
+                    "(observations, or SayCan's pose estimates; `local state`: the part of it "
+                    "near the hand, relative to it); the paper's are from pixels.**",
                     ""]
         out += [f"- {n}" for n in notes]
         return out + ([""] if notes else [])

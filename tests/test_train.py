@@ -89,6 +89,17 @@ def test_non_finite_loss_stops_with_a_checkpoint(tmp_path):
     workspace.env.close()
 
 
+def test_local_observations_train_the_state_agent(tmp_path):
+    """`obs=local` is a state vector: the MLP encoder, no augmentation, no frame stack."""
+    workspace = Workspace(config(tmp_path, "obs=local", "train.episodes=2"))
+    workspace.train()
+    labels = len(workspace.env.task.vocabulary)
+    assert workspace.env.frame_shape == (7 + 8 * labels,)
+    assert workspace.replay.sample(2)[0].shape == (2, 7 + 8 * labels)
+    assert workspace.frame_stack == 1
+    workspace.env.close()
+
+
 def test_e2e_baseline_runs_from_the_same_cli(tmp_path):
     workspace = Workspace(config(tmp_path, "method=e2e", "e2e_horizon=8", "train.episodes=2"))
     workspace.train()
