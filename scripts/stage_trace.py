@@ -1,0 +1,95 @@
+"""Where a trained PSL policy's episodes stall, stage by stage.
+
+    python scripts/stage_trace.py runs/NutAssembly/psl-state/seed1/checkpoint.pt --episodes 20
+
+One policy acts in every stage, so it can have a skill in one context and lack it in another:
+a grasp learned on the first object may fail on the second only once the first has been
+placed. For a checkpoint this rolls out the mean policy on held-out seeds and, per stage,
+counts the episodes in which its condition held, overall and among the episodes in which every
+earlier stage's held, and how far the TCP was from the stage's region (its grasp site where it
+has one) at the stage's last step.
+
+Ends with one JSON line: env, trained episodes, episodes, success rate, and per stage its
+region, condition, `met`, `met_after_earlier` with `earlier_all_met` (how many episodes that
+share is over), `met_after_a_miss` (over the rest) and `end_distance` (m, mean).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+
+from psl_ms.agents import FrameStack, make_agent
+from psl_ms.train import agent_config, make_env
+
+
+def region_distance(task, region: str) -> float:
+    site = task.grasp_site(region)
+    where = task.object_pose(region).p if site is None else site
+    return float(torch.linalg.norm(where[0] - task.agent.tcp_pose.p[0]))
+
+
+def share(hits: np.ndarray) -> float | None:
+    return float(hits.mean()) if hits.size else None
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--first-seed", type=int, default=3 * 10**9,
+                        help="apart from training's (10**9 + k) and psl_ms.eval's (2 * 10**9 + k)")
+    parser.add_argument("overrides", nargs="*", help="key=value over the run's own config")
+    args = parser.parse_args(argv)
+
+    state = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
+    if not state["plan"]:
+        raise SystemExit("an E2E checkpoint has no stages")
+    cfg = OmegaConf.merge(OmegaConf.create(state["config"]),
+                          OmegaConf.from_dotlist(args.overrides), {"num_envs": 1})
+    env = make_env(cfg, plan=state["plan"])
+    agent_cfg = agent_config(cfg)
+    agent = make_agent(agent_cfg, env.frame_shape, env.action_space.shape)
+    agent.load_state_dict(state["agent"])
+    agent.train(False)
+    stack = FrameStack(agent_cfg.get("frame_stack", 1))
+
+    stages = len(env.plan)
+    met = np.zeros((args.episodes, stages), dtype=bool)
+    end = np.full((args.episodes, stages), np.nan)
+    success = np.zeros(args.episodes, dtype=bool)
+    for k in range(args.episodes):
+        obs, _ = env.reset(seed=args.first_seed + k)
+        stacked, done = stack.reset(obs), False
+        while not done:
+            s = int(env.stage[0])
+            end[k, s] = region_distance(env.task, env.plan[s][0])
+            action = agent.act(stacked.to(agent.device), state["step"], eval_mode=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            stacked = stack.step(obs)
+            met[k, s] |= bool(info["condition_met"][0])
+            done = bool((terminated | truncated).all())
+        success[k] = bool(info["success_once"][0])
+    env.close()
+
+    rows = []
+    for s, (region, condition) in enumerate(env.plan):
+        earlier = met[:, :s].all(axis=1)
+        rows.append({"region": region, "condition": condition,
+                     "met": float(met[:, s].mean()),
+                     "met_after_earlier": share(met[earlier, s]),
+                     "earlier_all_met": int(earlier.sum()),
+                     "met_after_a_miss": share(met[~earlier, s]),
+                     "end_distance": round(float(np.nanmean(end[:, s])), 3)})
+    result = {"env": env.env_id, "trained_episodes": state["episode"],
+              "episodes": args.episodes, "success_rate": float(success.mean()), "stages": rows}
+    print(json.dumps(result))
+    return result
+
+
+if __name__ == "__main__":
+    main()
