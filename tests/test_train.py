@@ -21,9 +21,9 @@ SMALL = ["env=Lift", "obs=state", "agent.batch_size=16", "agent.hidden_dim=32",
          "train.log_every=10", "stage_horizon=10"]
 
 
-def probe_critic():
-    spec = importlib.util.spec_from_file_location("probe_critic",
-                                                  ROOT / "scripts" / "probe_critic.py")
+def script(name: str):
+    """A module of scripts/ (not a package), loaded from its file."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -68,7 +68,8 @@ def test_train_eval_checkpoint_and_resume(tmp_path):
     subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_curves.py"), str(tmp_path),
                     "--out", str(curves)], check=True, capture_output=True)
     assert curves.stat().st_size > 1000
-    probed = probe_critic().probe(tmp_path / "checkpoint.pt", batches=2, batch_size=8, seed=0)
+    probed = script("probe_critic").probe(tmp_path / "checkpoint.pt", batches=2, batch_size=8,
+                                          seed=0)
     assert probed["hidden_dim"] == 32 and probed["episode"] == 3
     assert all(math.isfinite(probed[k]) for k in ("q_replay", "q_policy", "reward_per_step"))
     assert probed["value_if_forever"] == pytest.approx(probed["reward_per_step"] / 0.01, abs=0.01)
@@ -98,6 +99,16 @@ def test_local_observations_train_the_state_agent(tmp_path):
     assert workspace.replay.sample(2)[0].shape == (2, 7 + 8 * labels)
     assert workspace.frame_stack == 1
     workspace.env.close()
+
+
+def test_stage_trace_reads_a_checkpoint_stage_by_stage(tmp_path):
+    Workspace(config(tmp_path, "train.episodes=1")).train()
+    got = script("stage_trace").main([str(tmp_path / "checkpoint.pt"), "--episodes", "2"])
+    assert got["episodes"] == 2 and got["trained_episodes"] == 1
+    (first,) = got["stages"]  # Lift: one grasp stage
+    assert first["region"] == "red cube" and first["earlier_all_met"] == 2
+    assert first["met"] == first["met_after_earlier"] and first["met_after_a_miss"] is None
+    assert 0 <= first["end_distance"] < 0.5
 
 
 def test_e2e_baseline_runs_from_the_same_cli(tmp_path):
