@@ -113,7 +113,7 @@ METHOD_OF_ROW = {"E2E": "e2e", "PSL": "psl", "SayCan": "saycan"}
 
 
 # ----------------------------------------------------------------------------- results
-GROUP = re.compile(r"^(psl|e2e)-(state|wrist|global|both)((?:-[A-Za-z0-9.]+)*)$")
+GROUP = re.compile(r"^(psl|e2e)-(state|local|wrist|global|both)((?:-[A-Za-z0-9.]+)*)$")
 SAYCAN_GROUP = re.compile(r"^saycan-(vision|sim)-(plan|teleport)((?:-[A-Za-z0-9.]+)*)$")
 
 

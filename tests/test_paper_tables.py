@@ -192,3 +192,14 @@ def test_a_narrower_network_is_its_own_line_in_the_plain_cell(pt, tree, tmp_path
     assert "≥0.8 first @ 200 ep" in narrow
     assert pt.parse_variant("-sigma0.1-hidden256-qln-x") == (
         0.1, False, ("hidden 256", "critic LayerNorm"), ("x",))
+
+
+def test_a_local_state_run_shares_the_cell_marked_privileged(pt, tree):
+    """`obs=local` runs (`psl-local…`) sit beside the state runs, labelled as local state."""
+    write_run(tree / "PickPlaceCan" / "psl-local" / "seed1", [(100, 1000, 0.3), (200, 2000, 0.7)],
+              meta("psl", "local", 1, 200, 2000, 0.5))
+    pt.main(["--results", str(tree)])
+    t1 = section((tree / "TABLES.md").read_text(), "Table 1")
+    local, state = row(t1, "**PSL** (psl-ms)")[list(pt.TABLE1_COLS).index("RS-Can")].split("<br>")
+    assert local.startswith("0.70 @ 200 ep, 2.0K steps (**local state**)")
+    assert state.startswith("0.95 ± 0.05 @ 400 ep")
