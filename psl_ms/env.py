@@ -155,6 +155,11 @@ class TaskView:
         frames = [self._resize(views[n]["rgb"]) for n in names]
         return torch.cat(frames, dim=1)
 
+    def grasp_point(self, label: str) -> torch.Tensor:
+        """(B, 3): where a grasp of `label` closes, its grasp site or else its centre."""
+        site = self.task.grasp_site(label)
+        return self.task.object_pose(label).p if site is None else site
+
     def local(self) -> torch.Tensor:
         """`obs=local` (B, 7 + 8 × labels): the state a wrist camera shows. The hand's height,
         orientation and finger opening; then, per label (sorted), whether it is within
@@ -167,8 +172,8 @@ class TaskView:
         tcp = task.agent.tcp_pose
         parts = [tcp.p[:, 2:], tcp.q, task.agent.robot.get_qpos()[:, -2:]]
         for label in sorted(task.vocabulary):
-            pose, site = task.object_pose(label), task.grasp_site(label)
-            offset = (pose.p if site is None else site) - tcp.p
+            pose = task.object_pose(label)
+            offset = self.grasp_point(label) - tcp.p
             near = (torch.linalg.norm(offset, dim=-1, keepdim=True) < self.local_radius).float()
             parts += [near, offset * near, pose.q * near]
         return torch.cat(parts, dim=-1).to(self.device)

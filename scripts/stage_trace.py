@@ -21,16 +21,14 @@ import json
 
 import numpy as np
 import torch
-from omegaconf import OmegaConf
 
-from psl_ms.agents import FrameStack, make_agent
-from psl_ms.train import agent_config, make_env
+from psl_ms.agents import FrameStack
+from psl_ms.env import PSLEnv
+from psl_ms.eval import load_policy
 
 
-def region_distance(task, region: str) -> float:
-    site = task.grasp_site(region)
-    where = task.object_pose(region).p if site is None else site
-    return float(torch.linalg.norm(where[0] - task.agent.tcp_pose.p[0]))
+def region_distance(env: PSLEnv, region: str) -> float:
+    return float(torch.linalg.norm(env.grasp_point(region)[0] - env.task.agent.tcp_pose.p[0]))
 
 
 def share(hits: np.ndarray) -> float | None:
@@ -46,17 +44,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("overrides", nargs="*", help="key=value over the run's own config")
     args = parser.parse_args(argv)
 
-    state = torch.load(args.checkpoint, map_location="cpu", weights_only=False)
-    if not state["plan"]:
+    state, env, agent, frame_stack = load_policy(args.checkpoint, args.overrides)
+    if not isinstance(env, PSLEnv):
         raise SystemExit("an E2E checkpoint has no stages")
-    cfg = OmegaConf.merge(OmegaConf.create(state["config"]),
-                          OmegaConf.from_dotlist(args.overrides), {"num_envs": 1})
-    env = make_env(cfg, plan=state["plan"])
-    agent_cfg = agent_config(cfg)
-    agent = make_agent(agent_cfg, env.frame_shape, env.action_space.shape)
-    agent.load_state_dict(state["agent"])
-    agent.train(False)
-    stack = FrameStack(agent_cfg.get("frame_stack", 1))
+    stack = FrameStack(frame_stack)
 
     stages = len(env.plan)
     met = np.zeros((args.episodes, stages), dtype=bool)
@@ -67,7 +58,7 @@ def main(argv: list[str] | None = None) -> dict:
         stacked, done = stack.reset(obs), False
         while not done:
             s = int(env.stage[0])
-            end[k, s] = region_distance(env.task, env.plan[s][0])
+            end[k, s] = region_distance(env, env.plan[s][0])
             action = agent.act(stacked.to(agent.device), state["step"], eval_mode=True)
             obs, _, terminated, truncated, info = env.step(action)
             stacked = stack.step(obs)
