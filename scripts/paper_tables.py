@@ -5,9 +5,13 @@ regenerated from the committed results (`results/`, layout in results/README.md)
     python scripts/paper_tables.py collect RUN_DIR       # a training run's eval.csv + metadata
     python scripts/paper_tables.py collect saycan.jsonl --seed 0     # an eval_saycan.py line
 
-Default mode ends with one JSON line: psl-ms cells filled, not run and not implemented. The
-paper's numbers are transcribed from /work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4 and
-§4.2's termination-condition ablation) as the paper prints them. A psl-ms cell is the final eval
+A last section checks the issue's goals from the same runs: each PSL run's last evals within
+its episode budget against the paper's PSL, and E2E against PSL at equal env steps.
+
+Default mode ends with one JSON line: psl-ms cells filled, not run and not implemented, and
+the goals' counts. The paper's numbers are transcribed from
+/work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4 and §4.2's termination-condition
+ablation) as the paper prints them. A psl-ms cell is the final eval
 success (mean ± std over seeds, at the last episode every seed reached), the episode it was
 reached at, the observations (`state` is privileged simulator state, `local` the part of it near
 the hand; the paper's runs are from pixels) and, where the seed-mean curve reached 0.8, the
@@ -110,6 +114,14 @@ TABLE4 = {  # tex: table:pose_sigma_abl, on RS-Can
 TIMEOUT = {"PSL": ("1.00", "0.69")}  # tex §4.2: RS-Can after 10K episodes, no std given
 METHOD_OF_ROW = {"E2E": "e2e", "PSL": "psl", "SayCan": "saycan"}
 """Rows psl-ms implements; RAPS and TAMP are shown with the paper's figures only."""
+PAPER_PSL = {TASK_OF[c]: v for c, v in zip(TABLE1_COLS, TABLE1["PSL"], strict=True)}
+PAPER_PSL.update({TASK_OF[c]: v for c, v in zip(TABLE2_COLS, TABLE2["PSL"], strict=True)})
+
+
+def paper_mean(text: str) -> float:
+    return float(re.split(r"[±/]", text)[0])
+
+
 
 
 # ----------------------------------------------------------------------------- results
@@ -432,13 +444,91 @@ def write_tables(groups: dict[tuple[str, str], Group], skipped: list[str], root:
         TIMEOUT, lambda row, i: t.cell(row, TASK_OF["RS-Can"], timeout=bool(i)),
         notes=("psl-ms: `psl-<obs>` (termination=conditions) vs `psl-<obs>-timeout` "
                "(termination=timeout, stage_horizon=25).",))
+    goal_lines, goal_counts = goals(groups)
+    body += goal_lines
     body += runs_table(groups, t.used)
     if skipped:
         body += ["## Skipped folders", "", *[f"- `{s}` (no eval.csv/saycan.json, or a name "
                                              "outside the layout)" for s in skipped], ""]
     text = "\n".join(head + body).rstrip() + "\n"
     (root / "TABLES.md").write_text(text)
-    return text, t.counts
+    return text, {**t.counts, **goal_counts}
+
+
+BUDGET = {**{TASK_OF[c]: 5000 for c in TABLE1_COLS},
+          **{TASK_OF[c]: 10000 for c in TABLE2_COLS}}
+"""Episodes within which psl-ms's PSL (state, this CPU) should reach the paper's PSL column:
+half the paper's 10K on the two-stage tasks, all of it on the multi-stage ones."""
+LAST_EVALS = 3
+"""A run's standing is the mean of its last evals within the budget: one eval of 20 episodes
+moves by 0.05 a success, a seed's last three by less."""
+
+
+def standing(run: Run, budget: int) -> tuple[float, int] | None:
+    """Mean success over the run's last LAST_EVALS evals at or before `budget` episodes, and
+    the episode of the last of them."""
+    rows = np.nonzero(run.episodes <= budget)[0][-LAST_EVALS:]
+    return (float(run.success[rows].mean()), int(run.episodes[rows[-1]])) if len(rows) else None
+
+
+def success_by_steps(run: Run, steps: float) -> float | None:
+    """The run's eval success at its last eval with at most `steps` env steps."""
+    rows = np.nonzero(run.steps <= steps)[0]
+    return float(run.success[rows[-1]]) if len(rows) else None
+
+
+def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, int]]:
+    """The issue's two comparisons, recomputed: PSL against the paper's PSL within BUDGET, and
+    E2E against PSL at equal env steps (same observations and recipe, steps both reached)."""
+    lines = ["## PSL against the paper's PSL; E2E against PSL at equal env steps", "",
+             f"PSL: each run's mean over its last {LAST_EVALS} evals within the budget "
+             "(episodes), against the paper's PSL mean. `met`: at or above it.", "",
+             "| task | paper PSL | budget | run | last evals | episodes | first ≥"
+             f"{THRESHOLD} | verdict |", "|---|---|---|---|---|---|---|---|"]
+    counts = {"psl_met": 0, "psl_below": 0, "psl_not_run": 0, "e2e_below": 0,
+              "e2e_not_below": 0}
+    for task, budget in BUDGET.items():
+        paper = paper_mean(PAPER_PSL[task])
+        runs = [(g, r) for (t, _), g in sorted(groups.items()) if t == task
+                and g.method == "psl" and g.plain for r in g.runs]
+        if not runs:
+            counts["psl_not_run"] += 1
+            lines.append(f"| {task} | {paper:.2f} | {budget:,} | — | | | | {NOT_RUN} |")
+            continue
+        for g, r in runs:
+            mean, episode = standing(r, budget) or (0.0, 0)
+            hit = np.nonzero((r.success >= THRESHOLD - 1e-9) & (r.episodes <= budget))[0]
+            first = "not reached"
+            if len(hit):
+                h, est = r.hours_at(int(hit[0]))
+                first = f"{int(r.episodes[hit[0]]):,} ep" + (
+                    "" if h is None else f", {'≈' if est else ''}{h:.2f} h")
+            met = mean >= paper - 1e-9
+            counts["psl_met" if met else "psl_below"] += 1
+            verdict = "**met**" if met else "below" + (
+                f" (ran {episode:,} of {budget:,})" if r.episodes[-1] < budget else "")
+            lines.append(f"| {task} | {paper:.2f} | {budget:,} | {g.name} seed {r.seed} | "
+                         f"{fmt(mean)} | {episode:,} | {first} | {verdict} |")
+    lines += ["", "E2E and PSL with the same observations and agent, each at its last eval "
+              "within the env steps both reached (seed means).", "",
+              "| task | observations, agent | env steps | E2E | PSL | verdict |",
+              "|---|---|---|---|---|---|"]
+    for (task, name), e2e in sorted(groups.items()):
+        if e2e.method != "e2e" or not e2e.plain:
+            continue
+        psl = groups.get((task, "psl" + name.removeprefix("e2e")))
+        if psl is None:
+            continue
+        steps = min(min(r.steps[-1] for r in e2e.runs), min(r.steps[-1] for r in psl.runs))
+        e, p = ([success_by_steps(r, steps) for r in g.runs] for g in (e2e, psl))
+        if None in e or None in p:
+            continue
+        e_mean, p_mean = float(np.mean(e)), float(np.mean(p))
+        below = e_mean < p_mean
+        counts["e2e_below" if below else "e2e_not_below"] += 1
+        lines.append(f"| {task} | {psl.label()} | {steps / 1e3:.1f}K | {fmt(e_mean)} | "
+                     f"{fmt(p_mean)} | {'**E2E below**' if below else 'E2E not below'} |")
+    return lines + [""], counts
 
 
 def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]]) -> list[str]:
@@ -483,14 +573,6 @@ def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]])
 
 
 # ----------------------------------------------------------------------------- plots
-PAPER_PSL = {TASK_OF[c]: v for c, v in zip(TABLE1_COLS, TABLE1["PSL"], strict=True)}
-PAPER_PSL.update({TASK_OF[c]: v for c, v in zip(TABLE2_COLS, TABLE2["PSL"], strict=True)})
-
-
-def paper_mean(text: str) -> float:
-    return float(re.split(r"[±/]", text)[0])
-
-
 def plot(task: str, groups: list[Group], out: Path) -> None:
     fig, ax = plt.subplots(figsize=(6, 4))
     right = 0.0
@@ -540,7 +622,8 @@ def report(root: Path) -> dict[str, Any]:
     return {"tables": str(root / "TABLES.md"), "plots": plots,
             "runs": sum(len(g.runs) for g in groups.values()),
             "cells_filled": counts["filled"], "cells_not_run": counts["not_run"],
-            "cells_not_implemented": counts["not_implemented"], "skipped": len(skipped)}
+            "cells_not_implemented": counts["not_implemented"], "skipped": len(skipped),
+            **{k: v for k, v in counts.items() if k.startswith(("psl_", "e2e_"))}}
 
 
 # ----------------------------------------------------------------------------- collect

@@ -203,3 +203,35 @@ def test_a_local_state_run_shares_the_cell_marked_privileged(pt, tree):
     local, state = row(t1, "**PSL** (psl-ms)")[list(pt.TABLE1_COLS).index("RS-Can")].split("<br>")
     assert local.startswith("0.70 @ 200 ep, 2.0K steps (**local state**)")
     assert state.startswith("0.95 ± 0.05 @ 400 ep")
+
+
+def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsys):
+    """PSL stands by its last three evals within the budget against the paper's PSL mean; E2E
+    is read against PSL at the last eval each logged within the env steps both reached."""
+    nut = tree / "NutAssemblyRound"
+    write_run(nut / "psl-state" / "seed1", [(100, 4000, 0.5), (200, 8000, 1.0), (300, 12000, 1.0),
+                                            (400, 16000, 1.0)],
+              meta("psl", "state", 1, 400, 16000, 0.4))
+    write_run(nut / "e2e-state" / "seed1", [(40, 10000, 0.0), (80, 20000, 0.2)],
+              meta("e2e", "state", 1, 80, 20000, 0.3))
+    summary = pt.main(["--results", str(tree)])
+    capsys.readouterr()
+    text = section((tree / "TABLES.md").read_text(), "PSL against the paper's PSL")
+
+    def line(*parts):
+        return next(ln for ln in text.splitlines() if all(p in ln for p in parts))
+
+    # The paper's NutRound PSL is .98: the last three evals (1.0, 1.0, 1.0) meet it.
+    assert line("| NutAssemblyRound |", "psl-state seed 1").endswith(
+        "| 1.00 | 400 | 200 ep, ≈0.20 h | **met** |")
+    # Can's seeds are below 1.0 over their last three evals and stopped short of 5,000.
+    assert line("| PickPlaceCan |", "seed 2").endswith(
+        "| 0.90 | 500 | 300 ep, ≈1.50 h | below (ran 500 of 5,000) |")
+    assert line("| NutAssembly |").endswith(f"| {pt.NOT_RUN} |")
+    # Both reached 16K steps: E2E's last eval within them is 0.0 (10K), PSL's 1.0 (16K). Can's
+    # E2E first evaluated at 25K steps, past everything PSL ran: no comparison.
+    assert line("| NutAssemblyRound | **state**").endswith(
+        "| 16.0K | 0.00 | 1.00 | **E2E below** |")
+    assert not [ln for ln in text.splitlines() if ln.startswith("| PickPlaceCan | **state**")]
+    assert (summary["psl_met"], summary["e2e_below"], summary["e2e_not_below"]) == (1, 1, 0)
+    assert summary["psl_not_run"] == len(pt.BUDGET) - 2  # every task but Can and NutRound
