@@ -17,6 +17,7 @@ about PSL itself: these are ordinary ManiSkill tasks.
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -89,8 +90,10 @@ class PSLTaskEnv(BaseEnv):
     obs_reads_info: ClassVar[bool] = False
     """Whether `_get_obs_extra` reads `info` (evaluate's results). None of ours do, so an
     observation re-read between steps skips `evaluate` and its contact queries."""
-    gripper_away_distance: ClassVar[float] = 0.07
-    """A place counts only once the TCP is this far (m) from the released object (robosuite)."""
+    gripper_away_distance: ClassVar[float] = math.atanh(0.4) / 10
+    """A place counts only once the TCP is this far (m) from the released object's origin:
+    robosuite's `r_reach < 0.6` with `r_reach = 1 - tanh(10 d)` (PickPlace `objects_in_bins`,
+    NutAssembly `_check_success`), d > 4.24 cm."""
 
     def __init__(self, *args, robot_uids="panda_wristcam", robot_init_qpos_noise=0.02, **kwargs):
         self.robot_init_qpos_noise = robot_init_qpos_noise

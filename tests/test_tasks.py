@@ -125,6 +125,23 @@ def test_nut_on_peg_is_success_and_beside_is_not(make_env, env_id):
     assert not task.evaluate()[f"{geo.key}_on_peg"].any()
 
 
+@pytest.mark.parametrize("env_id", ["PickPlaceCan-v1", "NutAssemblyRound-v1"])
+def test_a_released_object_counts_once_the_tcp_is_past_robosuites_reach(make_env, env_id):
+    """robosuite counts an item in its bin, or a nut on its peg, once `r_reach < 0.6` for
+    `r_reach = 1 - tanh(10 d)`, d the grip site's distance to the object: beyond 4.24 cm."""
+    env = make_env(env_id)
+    task = env.unwrapped
+    env.reset(seed=0)
+    actor = next(iter({**getattr(task, "item_actors", {}),
+                       **getattr(task, "nut_actors", {})}.values()))
+    for d in (0.040, 0.045):  # beside the hand, no step: no contact, so nothing is grasped
+        actor.set_pose(Pose.create_from_pq(task.agent.tcp_pose.p + torch.tensor([0.0, 0.0, d])))
+        r_reach = 1 - torch.tanh(10 * torch.linalg.norm(task.agent.tcp_pose.p - actor.pose.p,
+                                                        dim=-1))
+        assert torch.equal(task.gripper_away(actor), r_reach < 0.6)
+        assert bool(task.gripper_away(actor).all()) is (d > 0.0424)
+
+
 def test_lift_success_needs_height_and_a_grasp(make_env):
     from psl_ms.tasks.oracle import Oracle
 

@@ -62,7 +62,8 @@ class NutAssemblyBase(PSLTaskEnv):
 
     **Success Conditions:**
     - every nut is within 3 cm of its peg in x and y and lower than table + 5 cm (robosuite's
-      `on_peg`), and the gripper has let go of it and moved ≥ 7 cm away
+      `on_peg`), and the gripper has let go of it with its TCP more than 4.24 cm from the nut's
+      ring centre (robosuite's `r_reach < 0.6`)
     """
 
     paper_name = "RS-NutAssembly"

@@ -106,7 +106,7 @@ class PickPlaceBase(PSLTaskEnv):
     **Success Conditions:**
     - every item is inside its quadrant in x and y and its centre is between the bin's floor
       (mid-plane) and 10 cm above it (robosuite's `not_in_bin`), and the gripper has let go of
-      it and moved ≥ 7 cm away
+      it and moved its TCP more than 4.24 cm from the item's centre (robosuite's `r_reach < 0.6`)
     """
 
     items: ClassVar[tuple[Item, ...]] = (CAN,)
