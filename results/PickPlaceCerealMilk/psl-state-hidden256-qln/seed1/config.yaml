@@ -179,6 +179,7 @@ env: PickPlaceCerealMilk
 seed: 1
 method: psl
 obs: state
+local_radius: 0.2
 plan: reference
 num_envs: 1
 sim_backend: auto
@@ -199,5 +200,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCerealMilk/psl-state-hidden256-qln/seed1
