@@ -179,6 +179,7 @@ env: PickPlaceBread
 seed: 1
 method: psl
 obs: state
+local_radius: 0.2
 plan: reference
 num_envs: 1
 sim_backend: auto
@@ -191,7 +192,7 @@ reward_mode: normalized_dense
 e2e_horizon: null
 after_success: continue
 train:
-  episodes: 10000
+  episodes: 5000
   eval_every: 100
   eval_episodes: 20
   checkpoint_every: 100
@@ -199,5 +200,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceBread/psl-state-hidden256-qln/seed1
