@@ -11,8 +11,8 @@ its episode budget against the paper's PSL, and E2E against PSL at equal env ste
 Default mode ends with one JSON line: psl-ms cells filled, not run and not implemented, and
 the goals' counts. The paper's numbers are transcribed from
 /work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4 and §4.2's termination-condition
-ablation) as the paper prints them. A psl-ms cell is the final eval
-success (mean ± std over seeds, at the last episode every seed reached), the episode it was
+ablation) as the paper prints them. A psl-ms cell is the final eval success (mean ± std over
+seeds, at the last episode every seed reached), the episode it was
 reached at, the observations (`state` is privileged simulator state, `local` the part of it near
 the hand; the paper's runs are from pixels) and, where the seed-mean curve reached 0.8, the
 first episode it did and the hours.
@@ -122,8 +122,6 @@ def paper_mean(text: str) -> float:
     return float(re.split(r"[±/]", text)[0])
 
 
-
-
 # ----------------------------------------------------------------------------- results
 GROUP = re.compile(r"^(psl|e2e)-(state|local|wrist|global|both)((?:-[A-Za-z0-9.]+)*)$")
 SAYCAN_GROUP = re.compile(r"^saycan-(vision|sim)-(plan|teleport)((?:-[A-Za-z0-9.]+)*)$")
@@ -167,6 +165,11 @@ class Run:
     success: np.ndarray = field(default_factory=lambda: np.zeros(0))
     hours: np.ndarray | None = None  # eval.csv's own wall-clock column, where it has one
     saycan: dict[str, Any] | None = None
+
+    def first_reached(self, last_episode: float = float("inf")) -> int | None:
+        """Index of the run's first eval at or above THRESHOLD by `last_episode`."""
+        hit = np.nonzero((self.success >= THRESHOLD - 1e-9) & (self.episodes <= last_episode))[0]
+        return int(hit[0]) if len(hit) else None
 
     def hours_at(self, i: int) -> tuple[float | None, bool]:
         """Hours of training at eval row i, and whether it is an estimate: eval.csv's
@@ -497,11 +500,10 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
             continue
         for g, r in runs:
             mean, episode = standing(r, budget) or (0.0, 0)
-            hit = np.nonzero((r.success >= THRESHOLD - 1e-9) & (r.episodes <= budget))[0]
-            first = "not reached"
-            if len(hit):
-                h, est = r.hours_at(int(hit[0]))
-                first = f"{int(r.episodes[hit[0]]):,} ep" + (
+            i, first = r.first_reached(budget), "not reached"
+            if i is not None:
+                h, est = r.hours_at(i)
+                first = f"{int(r.episodes[i]):,} ep" + (
                     "" if h is None else f", {'≈' if est else ''}{h:.2f} h")
             met = mean >= paper - 1e-9
             counts["psl_met" if met else "psl_below"] += 1
@@ -551,9 +553,8 @@ def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]])
                     f"{r.saycan['seconds'] / 3600:.2f}" if "seconds" in r.saycan else "?")
             else:
                 last = f"{fmt(r.success[-1])} @ {int(r.episodes[-1]):,} ep"
-                hit = np.nonzero(r.success >= THRESHOLD - 1e-9)[0]
-                if len(hit):
-                    i = int(hit[0])
+                i = r.first_reached()
+                if i is not None:
                     h, est = r.hours_at(i)
                     first = (f"{int(r.episodes[i]):,} ep / {int(r.steps[i]):,} steps"
                              + ("" if h is None else f" / {'≈' if est else ''}{h:.2f} h"))
