@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> dict:
     video = args.pop("video", None)
     state, env, agent, frame_stack = load_policy(
         checkpoint, [f"{k}={v}" for k, v in args.items()], record_dir=video)
-    # Seeds apart from training's evaluation episodes (10**9 + k), so these are held out.
+    # Seeds apart from training's evaluations (`train.eval_first_seed`): held out.
     rollout = run_eval_episodes(env, agent, frame_stack, state["step"], episodes, 2 * 10**9)
     env.close()
     result = {"env": env.env_id, "episodes": episodes, "trained_episodes": state["episode"],

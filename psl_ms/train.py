@@ -185,6 +185,18 @@ class CSVLog:
             writer.writerow(row)
 
 
+def eval_first_seed(train: Any, episode: int) -> int:
+    """Seed of the first episode of the eval at `episode`: training's evals play seeds from
+    10**9 up, apart from the training env's and from `psl_ms.eval`'s (2 * 10**9 up). Under
+    `eval_scenes=fresh` the i-th eval (i = episode // eval_every) plays its own block of
+    `eval_episodes` seeds, so the evals a run ends with are scenes of their own, not 20 scenes
+    read again; `fixed` replays the first block."""
+    if train.eval_scenes not in ("fresh", "fixed"):
+        raise ValueError(f"train.eval_scenes must be fresh or fixed, got {train.eval_scenes!r}")
+    block = episode // train.eval_every if train.eval_scenes == "fresh" else 0
+    return 10**9 + block * train.eval_episodes
+
+
 @torch.no_grad()
 def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: int,
                       episodes: int, first_seed: int) -> dict[str, Any]:
@@ -221,6 +233,7 @@ class Workspace:
         self.cfg = cfg
         self.env_id = resolve(cfg.env)
         agent_cfg = agent_config(cfg)  # bad settings fail here, before anything is built
+        eval_first_seed(cfg.train, 0)  # and so does a bad train.eval_scenes
         self.out = Path(cfg.out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
         if cfg.train.torch_threads:
@@ -401,8 +414,9 @@ class Workspace:
         cfg = self.cfg
         record = str(self.out / "videos" / f"ep{self.episode}") if cfg.train.video else None
         env = self._eval_env(record)
+        first_seed = eval_first_seed(cfg.train, self.episode)
         rollout = run_eval_episodes(env, self.agent, self.frame_stack, self.step,
-                                    cfg.train.eval_episodes, 10**9)
+                                    cfg.train.eval_episodes, first_seed)
         if record:
             env.close()
         result = {"episode": self.episode, "step": self.step,

@@ -485,7 +485,10 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
     E2E against PSL at equal env steps (same observations and recipe, steps both reached)."""
     lines = ["## PSL against the paper's PSL; E2E against PSL at equal env steps", "",
              f"PSL: each run's mean over its last {LAST_EVALS} evals within the budget "
-             "(episodes), against the paper's PSL mean. `met`: at or above it.", "",
+             "(episodes), against the paper's PSL mean. `met`: at or above it. Runs whose "
+             "config has no `train.eval_scenes` replayed one set of eval scenes at every eval, "
+             "so their last evals are those scenes read again; later runs draw each eval's "
+             "own (`fresh`).", "",
              "| task | paper PSL | budget | run | last evals | episodes | first ≥"
              f"{THRESHOLD} | verdict |", "|---|---|---|---|---|---|---|---|"]
     counts = {"psl_met": 0, "psl_below": 0, "psl_not_run": 0, "e2e_below": 0,

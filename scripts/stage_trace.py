@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("checkpoint")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=3 * 10**9,
-                        help="apart from training's (10**9 + k) and psl_ms.eval's (2 * 10**9 + k)")
+                        help="apart from training's evals (from 10**9) and "
+                        "psl_ms.eval's (from 2 * 10**9)")
     parser.add_argument("overrides", nargs="*", help="key=value over the run's own config")
     args = parser.parse_args(argv)
 

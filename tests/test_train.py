@@ -11,7 +11,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from psl_ms.train import NonFiniteLoss, Workspace
+from psl_ms.train import NonFiniteLoss, Workspace, eval_first_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "psl_ms" / "conf"
@@ -80,6 +80,32 @@ def test_train_eval_checkpoint_and_resume(tmp_path):
     resumed.train()
     assert resumed.episode == 5 and resumed.step > steps
     resumed.env.close()
+
+
+def test_each_eval_plays_scenes_of_its_own_unless_fixed(tmp_path, monkeypatch):
+    import psl_ms.train as train
+
+    played = []
+    run = train.run_eval_episodes
+
+    def recording(env, agent, frame_stack, step, episodes, first_seed):
+        played.append(range(first_seed, first_seed + episodes))
+        return run(env, agent, frame_stack, step, episodes, first_seed)
+
+    monkeypatch.setattr(train, "run_eval_episodes", recording)
+    workspace = Workspace(config(tmp_path, "train.episodes=4", "train.eval_episodes=2"))
+    assert workspace.cfg.train.eval_scenes == "fresh"  # the default, as DrQ-v2's eval env draws
+    workspace.train()
+    workspace.env.close()
+    assert len(played) == 2 and not set(played[0]) & set(played[1])
+    assert min(played[0]) >= 10**9 and max(played[1]) < 2 * 10**9  # apart from psl_ms.eval's
+    # A resumed run's eval at an episode plays what an uninterrupted run's would.
+    fresh = config(tmp_path, "train.eval_every=100", "train.eval_episodes=20").train
+    assert eval_first_seed(fresh, 5000) == 10**9 + 50 * 20
+    fixed = config(tmp_path, "train.eval_scenes=fixed").train
+    assert eval_first_seed(fixed, 2) == eval_first_seed(fixed, 4) == 10**9
+    with pytest.raises(ValueError, match="eval_scenes"):
+        Workspace(config(tmp_path / "bad", "train.eval_scenes=random"))
 
 
 def test_non_finite_loss_stops_with_a_checkpoint(tmp_path):

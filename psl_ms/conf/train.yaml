@@ -35,6 +35,9 @@ train:
   episodes: 10000        # the paper's budget
   eval_every: 200        # episodes
   eval_episodes: 10
+  eval_scenes: fresh     # fresh: each eval draws its own scenes (seeds 10**9 + i * eval_episodes + k
+                         # at the i-th eval), as DrQ-v2's and ManiSkill's eval envs do; fixed: the
+                         # same eval_episodes scenes at every eval, so one hard scene caps them all
   checkpoint_every: 100  # episodes
   checkpoint_replay: true
   video: false           # eval videos through ManiSkill's RecordEpisode
