@@ -189,8 +189,8 @@ def eval_first_seed(train: Any, episode: int) -> int:
     """Seed of the first episode of the eval at `episode`: training's evals play seeds from
     10**9 up, apart from the training env's and from `psl_ms.eval`'s (2 * 10**9 up). Under
     `eval_scenes=fresh` the i-th eval (i = episode // eval_every) plays its own block of
-    `eval_episodes` seeds, so the evals a run ends with are scenes of their own, not 20 scenes
-    read again; `fixed` replays the first block."""
+    `eval_episodes` seeds, so the evals a run ends with sample new scenes rather than read one
+    set again (where one hard scene caps them all); `fixed` replays the first block."""
     if train.eval_scenes not in ("fresh", "fixed"):
         raise ValueError(f"train.eval_scenes must be fresh or fixed, got {train.eval_scenes!r}")
     block = episode // train.eval_every if train.eval_scenes == "fresh" else 0
