@@ -486,9 +486,9 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
     lines = ["## PSL against the paper's PSL; E2E against PSL at equal env steps", "",
              f"PSL: each run's mean over its last {LAST_EVALS} evals within the budget "
              "(episodes), against the paper's PSL mean. `met`: at or above it. Runs whose "
-             "config has no `train.eval_scenes` replayed one set of eval scenes at every eval, "
-             "so their last evals are those scenes read again; later runs draw each eval's "
-             "own (`fresh`).", "",
+             "config has no `train.eval_scenes` (started before it) or sets it `fixed` (their "
+             "later legs) replayed one set of eval scenes at every eval, so their last evals "
+             "are those scenes read again; `fresh` runs draw each eval's own.", "",
              "| task | paper PSL | budget | run | last evals | episodes | first ≥"
              f"{THRESHOLD} | verdict |", "|---|---|---|---|---|---|---|---|"]
     counts = {"psl_met": 0, "psl_below": 0, "psl_not_run": 0, "e2e_below": 0,
