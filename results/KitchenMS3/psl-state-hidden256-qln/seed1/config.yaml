@@ -196,10 +196,11 @@ train:
   episodes: 5000
   eval_every: 100
   eval_episodes: 20
+  eval_scenes: fixed
   checkpoint_every: 100
   checkpoint_replay: true
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/KitchenMS3/psl-state-hidden256-qln/seed1

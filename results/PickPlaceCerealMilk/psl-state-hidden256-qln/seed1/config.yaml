@@ -195,6 +195,7 @@ train:
   episodes: 10000
   eval_every: 100
   eval_episodes: 20
+  eval_scenes: fixed
   checkpoint_every: 100
   checkpoint_replay: true
   video: false
