@@ -23,6 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 import sapien
 import torch
+from mani_skill.agents.controllers import PDEEPoseControllerConfig
 from mani_skill.agents.robots import Panda
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
@@ -33,6 +34,19 @@ from mani_skill.utils.structs.pose import Pose
 
 Entity = Actor | Link
 Plan = tuple[tuple[str, str], ...]
+
+
+def set_hand_turn_per_step(agent: Panda, radians: float) -> None:
+    """Make a unit rotation action of the agent's delta end-effector controllers command
+    `radians`. ManiSkill scales the (norm-clipped) rotation action by its config's `rot_lower`
+    at every step, so the built controller takes the new bound as it is."""
+    for controller in agent.controllers.values():
+        for part in getattr(controller, "controllers", {"": controller}).values():
+            config = part.config
+            if isinstance(config, PDEEPoseControllerConfig) and config.use_delta:
+                config.rot_lower, config.rot_upper = -radians, radians
+                part._initialize_action_space()  # its unnormalised bounds, kept consistent
+                part._clip_and_scale_action_space()
 
 
 class PSLTaskEnv(BaseEnv):
@@ -87,6 +101,10 @@ class PSLTaskEnv(BaseEnv):
     global_camera_size: ClassVar[int] = 128
     global_camera_fov: ClassVar[float] = 1.0
     robot_base: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
+    hand_turn_per_step: ClassVar[float | None] = None
+    """The turn (rad) a unit rotation action commands in `pd_ee_delta_pose`; None keeps the
+    Panda's 0.1. The hand follows about 40 % of a command within its step, so at 0.1 a turn of
+    0.6 rad takes some 18 of a stage's 25 steps; the paper's robosuite OSC allowed 0.5."""
     obs_reads_info: ClassVar[bool] = False
     """Whether `_get_obs_extra` reads `info` (evaluate's results). None of ours do, so an
     observation re-read between steps skips `evaluate` and its contact queries."""
@@ -172,6 +190,8 @@ class PSLTaskEnv(BaseEnv):
 
     def _load_agent(self, options: dict):
         super()._load_agent(options, sapien.Pose(p=list(self.robot_base)))
+        if self.hand_turn_per_step is not None:
+            set_hand_turn_per_step(self.agent, self.hand_turn_per_step)
 
     def _load_scene(self, options: dict):
         self.table_scene = TableSceneBuilder(self, robot_init_qpos_noise=self.robot_init_qpos_noise)

@@ -234,6 +234,39 @@ def test_the_seq_module_reaches_every_stage_of_ms10(make_env):
 
 
 # ------------------------------------------------------------------------ PSL episode
+def test_a_burner_turn_fits_in_one_stage():
+    """From the Seq's stage start (teleport, sim estimates), a scripted hand on the policy's
+    actions (lower over the hub, close, turn at the full rotation action) turns the burner to
+    its goal's tolerance within a stage's 25 steps. With ManiSkill's 0.1 rad per unit action
+    and a knob damped at 0.5 the same hand reaches -0.55 of the -0.62 rad needed."""
+    from psl_ms.env import PSLEnv
+
+    psl = PSLEnv("KitchenBurner", obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    hub = task.knob_links["top left"].pose.p[0, :2]
+    grip_z = task.strip_height + 2 * task.knob_hub[1] + task.knob_bar[2]  # the bar's middle
+    try:
+        for seed in (0, 1):
+            psl.reset(seed=seed)
+            closing, met, steps = 0, False, 0
+            while not met and steps < 25:
+                a = torch.zeros(psl.action_space.shape)
+                tcp = task.agent.tcp_pose.p[0]
+                if closing == 0 and float(tcp[2]) > grip_z + 0.01:  # open, down over the hub
+                    a[..., :2] = ((hub - tcp[:2]) / 0.1).clamp(-1, 1)
+                    a[..., 2], a[..., 6] = max(-0.5, (grip_z - float(tcp[2])) / 0.1), 1.0
+                elif closing < 3:
+                    closing, a[..., 6] = closing + 1, -1.0
+                else:  # clockwise seen from above: ManiSkill's rotation scale is negative
+                    a[..., 5], a[..., 6] = 1.0, -1.0
+                _, _, _, _, info = psl.step(a)
+                met, steps = bool(info["condition_met"][0]), steps + 1
+            assert met, (seed, float(task.knob_joints["top left"].qpos[0]))
+            assert int(info["stage"][0]) == 0 and steps < 20
+    finally:
+        psl.close()
+
+
 def test_psl_env_runs_ms10s_ten_stages_in_order():
     """PSLEnv (teleport sequencing, sim conditions) with scripted actions: the robot holds
     still while each stage's element is driven to its goal; each condition fires in its

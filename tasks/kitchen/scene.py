@@ -117,6 +117,7 @@ class KitchenEnv(PSLTaskEnv):
     suite = "kitchen"
     elements: ClassVar[tuple[str, ...]]
     labels = KITCHEN_LABELS
+    hand_turn_per_step = 0.5  # the paper's OSC bound: a knob's or a door's turn fits a stage
 
     # ------------------------------------------------------------------ layout (world, m)
     strip_x: ClassVar[tuple[float, float]] = (-0.13, -0.07)
@@ -130,6 +131,8 @@ class KitchenEnv(PSLTaskEnv):
     # well past the hub, so that its direction still shows with a hand over its middle
     knob_limits: ClassVar[tuple[float, float]] = (-1.57, 0.0)
     knob_friction: ClassVar[float] = 0.02
+    knob_damping: ClassVar[float] = 0.05  # N·m·s/rad. At 0.5 the fingers' grip on the bar
+    # slips above about 0.7 rad/s, and the turn to the goal would outlast a stage's 25 steps
     stove_x: ClassVar[tuple[float, float]] = (-0.07, 0.23)
     stove_half_y: ClassVar[float] = 0.2
     stove_height: ClassVar[float] = 0.04
@@ -334,7 +337,7 @@ class KitchenEnv(PSLTaskEnv):
             link.set_joint_properties(
                 "revolute", limits=[list(self.knob_limits)],
                 pose_in_parent=sapien.Pose(origin, _X_TO_Z),
-                pose_in_child=sapien.Pose([0, 0, 0], _X_TO_Z), damping=0.5)
+                pose_in_child=sapien.Pose([0, 0, 0], _X_TO_Z), damping=self.knob_damping)
             hub = sapien.Pose([0, 0, hh], _ALONG_Z)
             link.add_cylinder_collision(hub, r, hh)
             link.add_cylinder_visual(hub, r, hh, render_material(KNOB_GREY))
