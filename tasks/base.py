@@ -103,7 +103,7 @@ class PSLTaskEnv(BaseEnv):
     robot_base: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
     hand_turn_per_step: ClassVar[float | None] = None
     """The turn (rad) a unit rotation action commands in `pd_ee_delta_pose`; None keeps the
-    Panda's 0.1. The hand follows about 40 % of a command within its step, so at 0.1 a turn of
+    Panda's 0.1. The hand follows some 35–40 % of a command within its step, so at 0.1 a turn of
     0.6 rad takes some 18 of a stage's 25 steps; the paper's robosuite OSC allowed 0.5."""
     obs_reads_info: ClassVar[bool] = False
     """Whether `_get_obs_extra` reads `info` (evaluate's results). None of ours do, so an

@@ -29,7 +29,10 @@ Scaled to the Panda, each where it must be:
   its 0.3 tolerance then lets a kettle moved a quarter of the way count. Here the burner
   rows are 0.16 m apart and the kettle counts once it stands on the back-left burner: its
   centre within `kettle_tolerance` (5 cm) of the burner's in xy, resting on the stove.
-Angles (the revolute goals, ranges and the 0.3 rad tolerance) are D4RL's, unscaled.
+Angles (the revolute goals, ranges and the 0.3 rad tolerance) are D4RL's, unscaled. So that a
+turn fits in one of the paper's 25-step stages, a unit rotation action turns the hand by 0.5 rad
+(the bound of the paper's robosuite OSC; ManiSkill's is 0.1, at which a burner's turn alone takes
+18 steps) and the knobs are lightly damped, so the fingers' grip carries them at that rate.
 
 Element joint ranges: microwave [-2.094, 0] (D4RL's `microjoint`), slide [0, 0.22], hinge
 cabinet left [-1.57, 0] and right [0, 1.57], light switch [-0.7, 0], knobs [-1.57, 0].
