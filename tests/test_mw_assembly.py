@@ -112,6 +112,26 @@ def test_assembly_success_only_with_the_ring_down_over_the_peg(make_env):
     assert not task.evaluate()["success"].any()
 
 
+def test_assembly_reward_pulls_the_ring_down_the_peg(make_env):
+    """Over the peg's axis the reward beats hovering's best (0.7) from any height and grows as
+    the ring comes down, so no height on the way from the Seq's carry to the table pays less
+    than the one above it."""
+    env = make_env("MWAssembly-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    x, y, _ = task.peg_position()[0].tolist()
+    rewards = []
+    for z in torch.linspace(task.peg_top + 0.08, task.peg_top + 0.001, 12).tolist():
+        put_wrench(task, [x + 0.005, y, z])
+        info = task.evaluate()
+        assert info["ring_aligned"].all() and not info["success"].any()
+        rewards.append(float(task.compute_normalized_dense_reward(None, None, info)[0]))
+    assert rewards[0] > 0.7 and all(b > a for a, b in zip(rewards, rewards[1:], strict=False))
+    put_wrench(task, [x + 0.005, y, task.rest_z])
+    info = task.evaluate()
+    assert float(task.compute_normalized_dense_reward(None, None, info)[0]) == 1.0
+
+
 def test_assembly_place_condition_matches_success(make_env):
     """The sim place condition with the task's `condition_params` says what success says, on
     every pose a rigid wrench can take below the peg's top (the peg through its hole or beside

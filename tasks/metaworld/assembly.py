@@ -256,7 +256,10 @@ class MWAssemblyEnv(WrenchAndPegEnv):
 
     def compute_dense_reward(self, obs, action, info):
         """Staged (robosuite's shape): reach the handle ≤ 0.1, grasp 0.35, lift above the peg's
-        top 0.35–0.5, carried over the peg 0.5–0.7, down over it 0.7–0.9, success 1."""
+        top 0.35–0.5, carried towards the peg 0.5–0.7, over its axis (within success's 2 cm)
+        0.7–0.9, more the lower the ring, success 1. Over the axis pays from any height, as
+        Meta-World's funnel does: gated to below the peg's top, the last 2 cm of the way down
+        paid less than hovering, and hovering anywhere high paid as well as coming down."""
         ring = self.ring_centre()
         reach_d = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_position(), dim=-1)
         reach = (1 - torch.tanh(10 * reach_d)) * 0.1
@@ -267,8 +270,7 @@ class MWAssemblyEnv(WrenchAndPegEnv):
         hover = grasped * info["ring_over_peg_height"].float() * (
             0.5 + (1 - torch.tanh(10 * xy_d)) * 0.2)
         down_d = (ring[:, 2] - self.rest_z).clamp(min=0)
-        down = info["ring_aligned"].float() * (ring[:, 2] < self.peg_top + self.rest_z) * (
-            0.7 + (1 - torch.tanh(10 * down_d)) * 0.2)
+        down = info["ring_aligned"].float() * (0.7 + (1 - torch.tanh(5 * down_d)) * 0.2)
         staged = torch.stack([reach, grasped * 0.35, lift, hover, down]).max(dim=0).values
         return torch.where(info["success"], torch.ones_like(staged), staged)
 
