@@ -130,6 +130,23 @@ def test_push_measures_displacement_since_the_stage_began():
     assert not condition_met("push", pushed, start, backwards)
 
 
+def test_a_push_with_a_goal_must_leave_the_object_on_it_at_its_height():
+    """`goal` and `within`: a push through the goal, or beside it, is not met; `max_rise`: nor
+    is one that lifted the object off the surface."""
+    start = scene(box=CUBE)
+    centre = CUBE.mean(0)
+    goal = Stage("box", params={"direction": (1.0, 0.0, 0.0), "goal": (centre[0] + 0.1,
+                                centre[1]), "within": 0.03, "max_rise": 0.02})
+    at = {dx: scene(box=CUBE + torch.tensor([dx, 0.0, 0.0])) for dx in (0.05, 0.09, 0.2)}
+    assert condition_met("push", at[0.09], start, goal)
+    assert not condition_met("push", at[0.05], start, goal)  # short of it
+    assert not condition_met("push", at[0.2], start, goal)  # pushed through
+    beside = scene(box=CUBE + torch.tensor([0.1, 0.05, 0.0]))
+    lifted = scene(box=CUBE + torch.tensor([0.1, 0.0, 0.05]))
+    assert not condition_met("push", beside, start, goal)
+    assert not condition_met("push", lifted, start, goal)
+
+
 def arc_handle(angle, radius=0.2, hinge=(0.1, 0.3, 0.0)):
     return box_points((hinge[0] + radius * math.cos(angle), hinge[1] + radius * math.sin(angle),
                        0.1), (0.01, 0.01, 0.02))

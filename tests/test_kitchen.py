@@ -171,12 +171,14 @@ def test_sim_conditions_say_what_the_done_tests_say(make_env):
     for name in task.elements:
         e = ELEMENTS[name]
         stage = Stage(e.label, params=task.stage_params(e.label, e.condition))
-        if name == "kettle":
+        if name == "kettle":  # short, on, past and beside the back burner; lifted off it
             x0, y0 = task.kettle_start
-            for dx in (0.05, 0.10, 0.12, 0.16, 0.19):
-                place_kettle(task, x0 + dx, y0)
+            for dx, dy, dz in ((0.05, 0, 0), (0.10, 0, 0), (0.12, 0, 0), (0.16, 0, 0),
+                               (0.19, 0, 0), (0.24, 0, 0), (0.30, 0, 0), (0.16, 0.06, 0),
+                               (0.16, 0, 0.04)):
+                place_kettle(task, x0 + dx, y0 + dy, dz)
                 met = checker.met("push", TruthSnapshot.capture(env), start, stage)
-                assert met == bool(task.element_done_now(name)[0]), dx
+                assert met == bool(task.element_done_now(name)[0]), (dx, dy, dz)
             place_kettle(task, x0, y0)
             continue
         joint = joint_of(task, name)

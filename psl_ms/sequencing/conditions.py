@@ -401,16 +401,29 @@ def _place_vision(now: Scene, start, stage: Stage, robot, p) -> Result:
     return Result(inside and released, dxy, True, f"dxy {dxy:.3f}, released={released}")
 
 
-def _displacement(now: torch.Tensor, start: torch.Tensor, direction) -> float:
-    return float(_along((now[:2] - start[:2]).view(1, 2), direction)[0])
+def _pushed(now: torch.Tensor, start: torch.Tensor, p) -> tuple[torch.Tensor, torch.Tensor]:
+    """A push's test on positions (B, 3) now and at the stage start: (met, how far it moved
+    along the push). With a `goal` (world xy) the object must stand within `within` of it,
+    not merely have gone `distance`: a push through the goal has not brought the object
+    there. With `max_rise` it must also be at its starting height: one tipped or lifted has
+    not been pushed."""
+    moved = _along(now[:, :2] - start[:, :2], p["direction"])
+    if p.get("goal") is None:
+        met = moved >= p["distance"]
+    else:
+        goal = torch.as_tensor(p["goal"], dtype=now.dtype, device=now.device)[:2]
+        met = (now[:, :2] - goal).norm(dim=-1) < p["within"]
+    if p.get("max_rise") is not None:
+        met = met & ((now[:, 2] - start[:, 2]).abs() < p["max_rise"])
+    return met, moved
 
 
 def _push_vision(now: Scene, start: Scene, stage: Stage, robot, p) -> Result:
     a, b = _position(now, stage.label), _position(start, stage.label)
     if a is None or b is None:
         return _invalid("no target points")
-    moved = _displacement(a, b, p["direction"])
-    return Result(moved >= p["distance"], moved, True, f"moved {moved:.3f}")
+    met, moved = _pushed(a.view(1, 3), b.view(1, 3), p)
+    return Result(bool(met[0]), float(moved[0]), True, f"moved {float(moved[0]):.3f}")
 
 
 def _opening_vision(now: Scene, start: Scene, stage: Stage, p) -> tuple[float | None, str]:
@@ -509,9 +522,7 @@ def _place_sim(now: TruthSnapshot, start, stage: Stage, p):
 
 
 def _push_sim(now: TruthSnapshot, start: TruthSnapshot, stage, p):
-    d = now.positions[stage.label][:, :2] - start.positions[stage.label][:, :2]
-    moved = _along(d, p["direction"])
-    return moved >= p["distance"], moved
+    return _pushed(now.positions[stage.label], start.positions[stage.label], p)
 
 
 def _joint_change(now: TruthSnapshot, start: TruthSnapshot, stage: Stage, ref_key: str, p

@@ -228,7 +228,7 @@ class KitchenEnv(PSLTaskEnv):
         geometry: a joint's change from the stage start past |goal| - tolerance (every
         element starts at 0), measured by the cameras as the handle's turn about the hinge,
         the bar's travel along the slide, the knob's turn about the vertical (the light
-        switch's lever about its pivot) or the kettle's travel towards the back burner."""
+        switch's lever about its pivot) or the kettle standing on the back burner."""
         e = ELEMENTS[name]
         reach = abs(e.goal) - e.tolerance
         if name == "microwave":
@@ -247,9 +247,10 @@ class KitchenEnv(PSLTaskEnv):
         if name == "slide cabinet":
             return {"threshold": reach, "joint": "prismatic", "hinge_axis": (0.0, 1.0, 0.0),
                     "closed_reference": None, "closed_qpos": None}
-        if name == "kettle":
+        if name == "kettle":  # where it must stand, resting: a push through it is no push
             return {"distance": self.kettle_travel - self.kettle_tolerance,
-                    "direction": (1.0, 0.0, 0.0)}
+                    "direction": (1.0, 0.0, 0.0), "goal": self.kettle_goal,
+                    "within": self.kettle_tolerance, "max_rise": self.kettle_rest_tolerance}
         pivot = (*self.light_hinge, self.lever_z) if name == "light switch" else None
         return {"threshold": reach, "axis": (0.0, 0.0, 1.0), "zero_angle": None,
                 "zero_qpos": None, "pivot": pivot}

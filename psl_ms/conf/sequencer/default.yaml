@@ -69,7 +69,7 @@ conditions:                    # defaults; the top-level `conditions=` says sim 
   grasp: {min_rise: 0.01, cage_margin: 0.005, cage_lateral: 0.03, cage_palm_depth: 0.04,
           min_caged_points: 3, tight_tol: 0.015}
   place: {xy_tol: 0.03, xy_box: null, dz_min: -0.10, dz_max: 0.05, require_release: true}
-  push: {distance: 0.05, direction: null}
+  push: {distance: 0.05, direction: null, goal: null, within: null, max_rise: null}
   open: {threshold: 0.3, joint: revolute, hinge_point: null, hinge_axis: [0.0, 0.0, 1.0],
          closed_reference: null, closed_qpos: null, joint_label: null}
   close: {threshold: 0.1, joint: revolute, hinge_point: null, hinge_axis: [0.0, 0.0, 1.0],
