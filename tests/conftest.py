@@ -1,4 +1,7 @@
+import importlib.util
 import os
+import sys
+from pathlib import Path
 
 os.environ.setdefault("MS_SKIP_ASSET_DOWNLOAD_PROMPT", "1")
 
@@ -43,3 +46,17 @@ def make_env():
     yield make
     for env in made:
         env.close()
+
+
+@pytest.fixture(scope="session")
+def script():
+    """Loads a module of scripts/ (not a package) from its file: `script("stage_trace")`."""
+    root = Path(__file__).resolve().parents[1] / "scripts"
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(name, root / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module  # dataclasses look their module up
+        spec.loader.exec_module(module)
+        return module
+    return load

@@ -1,24 +1,15 @@
 """scripts/paper_tables.py on a synthetic results tree: cells, `not run`, the state label, the
 first episode at 0.8, plots, and collect from a run without metadata.json (no env, no torch)."""
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(scope="module")
-def pt():
-    spec = importlib.util.spec_from_file_location("paper_tables", ROOT / "scripts" /
-                                                  "paper_tables.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up
-    spec.loader.exec_module(module)
-    return module
+def pt(script):
+    return script("paper_tables")
 
 
 def write_run(folder: Path, rows, meta=None):

@@ -3,9 +3,7 @@ rendering): the kitchen's push and turns solve K-MS-3, stages without a skill ar
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
 
@@ -62,14 +60,11 @@ def test_opens_and_pushes_do_their_element(env):
         baseline.close()
 
 
-def test_reward_path_finds_no_drop_on_mw_assemblys_place():
+def test_reward_path_finds_no_drop_on_mw_assemblys_place(script):
     """scripts/reward_path.py: MWAssembly's scripted solution meets no step that pays less
     than the one before (its place reward had paid the last 2 cm above the peg less than
     hovering); a made-up trace's drop is found within its primitive, not across two."""
-    path = Path(__file__).resolve().parents[1] / "scripts" / "reward_path.py"
-    spec = importlib.util.spec_from_file_location("reward_path", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = script("reward_path")
     (row,) = module.main(["--env", "MWAssembly", "--seeds", "1"])["envs"]["MWAssembly"]
     assert row["success"] and row["drops"] == 0
     trace = [("grasp a", None, False), ("grasp a", 0.3, False), ("grasp a", 0.1, False),

@@ -1,7 +1,6 @@
 """Smoke runs of the training CLI on Lift with state observations (CPU, rendering off)."""
 
 import csv
-import importlib.util
 import math
 import subprocess
 import sys
@@ -21,20 +20,12 @@ SMALL = ["env=Lift", "obs=state", "agent.batch_size=16", "agent.hidden_dim=32",
          "train.log_every=10", "stage_horizon=10"]
 
 
-def script(name: str):
-    """A module of scripts/ (not a package), loaded from its file."""
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def config(tmp_path: Path, *overrides: str):
     with initialize_config_dir(str(CONF), version_base="1.3"):
         return compose("train", overrides=[*SMALL, f"out_dir={tmp_path}", *overrides])
 
 
-def test_train_eval_checkpoint_and_resume(tmp_path):
+def test_train_eval_checkpoint_and_resume(tmp_path, script):
     workspace = Workspace(config(tmp_path, "train.episodes=3"))
     result = workspace.train()
     assert 0.0 <= result["success_rate"] <= 1.0
@@ -127,7 +118,7 @@ def test_local_observations_train_the_state_agent(tmp_path):
     workspace.env.close()
 
 
-def test_stage_trace_reads_a_checkpoint_stage_by_stage(tmp_path):
+def test_stage_trace_reads_a_checkpoint_stage_by_stage(tmp_path, script):
     Workspace(config(tmp_path, "train.episodes=1")).train()
     got = script("stage_trace").main([str(tmp_path / "checkpoint.pt"), "--episodes", "2"])
     assert got["episodes"] == 2 and got["trained_episodes"] == 1
