@@ -6,6 +6,7 @@ the cameras' view of the labels."""
 import numpy as np
 import pytest
 import torch
+from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
 from psl_ms.tasks.names import registered, spec
@@ -65,9 +66,18 @@ def test_resting_hammer_and_pushed_nail_stay_put(make_env):
     assert 0.05 < q <= task.nail_travel + 1e-4 and abs(float(task.nail_qpos[0]) - q) < 1e-5
 
 
-def test_success_and_push_condition_follow_the_nails_travel(make_env):
-    """Meta-World's success (qpos > 0.09) and the sim push condition with the task's
-    `condition_params`, from the nail's start, say the same at every depth."""
+def put_hammer_on_nail(task) -> None:
+    """Teleport the hammer (its orientation kept) so that its striking face sits on the back of
+    the nail head."""
+    pose = task.hammer.pose
+    task.hammer.set_pose(Pose.create_from_pq(pose.p + task.nail_back() - task.hammer_face(),
+                                             pose.q))
+
+
+def test_success_and_push_condition_follow_the_nails_travel_under_the_hammer(make_env):
+    """With the hammer's face on the nail as it goes in, Meta-World's success (qpos > 0.09) and
+    the sim push condition with the task's `condition_params`, from the nail's start, say the
+    same at every depth."""
     env = make_env(ENV)
     task = env.unwrapped
     env.reset(seed=0)
@@ -76,16 +86,48 @@ def test_success_and_push_condition_follow_the_nails_travel(make_env):
     start = TruthSnapshot.capture(env)
     for q in (0.0, 0.03, 0.085, 0.089, 0.0905, 0.095, 0.1):
         set_nail(task, q)
+        put_hammer_on_nail(task)
         info = task.evaluate()
         met = checker.met("push", TruthSnapshot.capture(env), start, stage)
         assert met == bool(info["success"][0]) == (q > task.success_travel), q
+        assert abs(float(info["hammer_drive"][0]) - q) < 1e-6
         r = task.compute_normalized_dense_reward(None, None, info)
         assert ((0 <= r) & (r <= 1)).all()
     assert torch.allclose(task.compute_normalized_dense_reward(None, None, task.evaluate()),
                           torch.ones(1))
-    # A hammer merely moved over the nail, or the nail pushed back towards the robot, is not it
-    set_nail(task, 0.0)
+    # A reset forgets the drive
+    env.reset(seed=0)
     assert not task.evaluate()["success"].any()
+
+
+def test_a_nail_pushed_home_without_the_hammer_is_not_driven(make_env):
+    """The shortcut a policy found on Meta-World's joint-only success: the fingers push the nail
+    in while the hammer still lies on the table. The push condition holds (it sees the nail's
+    travel alone), the task's success does not, not even once the hammer is brought to the
+    nail afterwards; its reward stays below the drive's."""
+    env = make_env(ENV)
+    task = env.unwrapped
+    env.reset(seed=0)
+    checker = StageConditions({"source": "sim"})
+    stage = Stage("nail", params=task.condition_params()["push"])
+    start = TruthSnapshot.capture(env)
+    set_nail(task, 0.095)
+    info = task.evaluate()
+    assert checker.met("push", TruthSnapshot.capture(env), start, stage)
+    assert not info["success"].any() and float(info["hammer_drive"][0]) == 0.0
+    put_hammer_on_nail(task)
+    info = task.evaluate()
+    assert not info["success"].any()
+    assert float(task.compute_normalized_dense_reward(None, None, info)[0]) < 0.6
+    # The drive survives a state round trip, as the joint does
+    env.reset(seed=0)
+    set_nail(task, 0.05)
+    put_hammer_on_nail(task)
+    task.evaluate()
+    state = task.get_state_dict()
+    env.reset(seed=1)
+    task.set_state_dict(state)
+    assert abs(float(task.evaluate()["hammer_drive"][0]) - 0.05) < 1e-6
 
 
 def test_oracle_drives_the_nail_and_the_push_condition_fires(make_env):

@@ -61,7 +61,10 @@ class MWHammerEnv(PSLTaskEnv):
       nail do not move (Meta-World's).
 
     **Success Conditions:**
-    - the nail is driven in by more than 9 cm (Meta-World's `NailSlideJoint` qpos > 0.09)
+    - the hammer has driven the nail in by more than 9 cm (Meta-World's `NailSlideJoint`
+      qpos > 0.09, counted only while the hammer's striking face is on the nail head's back).
+      Meta-World asks only for the joint; a policy trained on that pushes the nail home with
+      its fingers before it ever holds the hammer, and the task is named for the hammer.
     """
 
     paper_name = "MW-Hammer"
@@ -106,6 +109,9 @@ class MWHammerEnv(PSLTaskEnv):
     nail_damping: ClassVar[float] = 2.0
     nail_friction: ClassVar[float] = 0.05
     success_travel: ClassVar[float] = 0.09
+    face_on_nail: ClassVar[float] = 0.015
+    """How far along the joint the hammer's face may be from the nail head's back while the
+    nail's travel still counts as the hammer's (m): a push's contact, not a strike from afar."""
 
     # Low on either side, 0.3 m up: the hammer lies on the table and the nail head hangs 11 cm
     # above it, so high views see only their tops (their estimates rose 1.1-1.3 cm). The right
@@ -229,6 +235,11 @@ class MWHammerEnv(PSLTaskEnv):
         zeros = torch.zeros((b, self.box.max_dof))
         self.box.set_qpos(zeros)
         self.box.set_qvel(zeros)
+        if not hasattr(self, "hammer_drive") or self.hammer_drive.shape != (self.num_envs,):
+            self.hammer_drive = torch.zeros(self.num_envs, device=self.device)
+            self._nail_seen = torch.zeros(self.num_envs, device=self.device)
+        self.hammer_drive[env_idx] = 0.0
+        self._nail_seen[env_idx] = 0.0
 
     def hammer_rest_quaternion(self) -> torch.Tensor:
         """The hammer's frame turned from Meta-World's (yaw -π/2: its handle's +x to -y, the
@@ -262,25 +273,50 @@ class MWHammerEnv(PSLTaskEnv):
             obs["nail_qpos"] = self.box.get_qpos()
         return obs
 
+    def get_state_dict(self):
+        state = super().get_state_dict()
+        state["task"] = {"hammer_drive": self.hammer_drive.clone(),
+                         "nail_seen": self._nail_seen.clone()}
+        return state
+
+    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
+        state = dict(state)
+        task = state.pop("task", None)
+        super().set_state_dict(state, env_idx)
+        if task is not None:
+            for name, buffer in (("hammer_drive", self.hammer_drive),
+                                 ("nail_seen", self._nail_seen)):
+                value = task[name].to(self.device)
+                if env_idx is None:
+                    buffer[:] = value
+                else:
+                    buffer[env_idx] = value[env_idx] if len(value) == self.num_envs else value
+
     # ------------------------------------------------------------- evaluate
     def evaluate(self):
+        """Also books the nail's travel since the last call to the hammer when its face is
+        on the nail head: a delta, so a second call on the same state adds nothing."""
         grasped = self.agent.is_grasping(self.hammer)
         q = self.nail_qpos
         to_nail = self.nail_back() - self.hammer_face()
         lifted = self.hammer.pose.p[:, 2] > self.hammer_rest_z + 0.02
         aligned = to_nail[:, 1:].norm(dim=-1) < self.nail_head_radius
+        on_nail = aligned & (to_nail[:, 0].abs() < self.face_on_nail)
+        self.hammer_drive += torch.where(on_nail, (q - self._nail_seen).clamp(min=0), 0.0)
+        self._nail_seen = q.clone()
         return {
             "red_hammer_grasped": grasped,
             "hammer_lifted": lifted,
             "head_behind_nail": aligned & (to_nail[:, 0] > -0.01),
             "face_to_nail": to_nail.norm(dim=-1),
             "nail_qpos": q,
-            "success": q > self.success_travel,
+            "hammer_drive": self.hammer_drive.clone(),
+            "success": self.hammer_drive > self.success_travel,
         }
 
     def compute_dense_reward(self, obs, action, info):
         """Staged: reach the handle ≤ 0.1, grasp 0.25, lift 0.25–0.35, head to the nail
-        0.35–0.6, nail driven 0.6–0.95 (by its travel), success 1."""
+        0.35–0.6, nail driven by the hammer 0.6–0.95 (by its travel), success 1."""
         hammer = self.hammer.pose.p
         reach = (1 - torch.tanh(10 * torch.linalg.norm(self.agent.tcp_pose.p - hammer, dim=-1)))
         grasped = info["red_hammer_grasped"].float()
@@ -288,7 +324,7 @@ class MWHammerEnv(PSLTaskEnv):
         lift = grasped * (0.25 + (1 - torch.tanh(10 * (lift_z - hammer[:, 2]).clamp(min=0))) * 0.1)
         approach = grasped * info["hammer_lifted"].float() * (
             0.35 + (1 - torch.tanh(5 * info["face_to_nail"])) * 0.25)
-        driven = (info["nail_qpos"] / self.success_travel).clamp(0, 1)
+        driven = (info["hammer_drive"] / self.success_travel).clamp(0, 1)
         drive = info["head_behind_nail"].float() * grasped * (0.6 + driven * 0.35)
         staged = torch.stack([reach * 0.1, grasped * 0.25, lift, approach, drive]).max(0).values
         return torch.where(info["success"], torch.ones_like(staged), staged)
