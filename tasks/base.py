@@ -105,6 +105,10 @@ class PSLTaskEnv(BaseEnv):
     """The turn (rad) a unit rotation action commands in `pd_ee_delta_pose`; None keeps the
     Panda's 0.1. The hand follows some 35–40 % of a command within its step, so at 0.1 a turn of
     0.6 rad takes some 18 of a stage's 25 steps; the paper's robosuite OSC allowed 0.5."""
+    episode_buffers: ClassVar[tuple[str, ...]] = ()
+    """Per-env tensors a task keeps from step to step of an episode (a latch, a running sum),
+    named here so that `get_state_dict` / `set_state_dict` carry them with the simulator's
+    state; `_reset_episode_buffer` zeroes them at a reset."""
     obs_reads_info: ClassVar[bool] = False
     """Whether `_get_obs_extra` reads `info` (evaluate's results). None of ours do, so an
     observation re-read between steps skips `evaluate` and its contact queries."""
@@ -211,6 +215,34 @@ class PSLTaskEnv(BaseEnv):
 
     def _initialize_objects(self, env_idx: torch.Tensor):
         raise NotImplementedError
+
+    def _reset_episode_buffer(self, name: str, env_idx: torch.Tensor, *shape: int,
+                              dtype: torch.dtype = torch.float32) -> None:
+        """Zero the episode buffer `name` (num_envs, *shape) for `env_idx`, made on first use."""
+        buffer = getattr(self, name, None)
+        if buffer is None or buffer.shape != (self.num_envs, *shape):
+            buffer = torch.zeros((self.num_envs, *shape), dtype=dtype, device=self.device)
+            setattr(self, name, buffer)
+        buffer[env_idx] = 0
+
+    def get_state_dict(self):
+        state = super().get_state_dict()
+        if self.episode_buffers:  # as floats: ManiSkill's get_state concatenates the dict
+            state["task"] = {name: getattr(self, name).clone().float()
+                             for name in self.episode_buffers}
+        return state
+
+    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
+        state = dict(state)
+        task = state.pop("task", {})
+        super().set_state_dict(state, env_idx)
+        for name, value in task.items():
+            buffer = getattr(self, name)
+            value = value.to(self.device, buffer.dtype)
+            if env_idx is None:
+                buffer[:] = value
+            else:
+                buffer[env_idx] = value[env_idx] if len(value) == self.num_envs else value
 
     def _get_obs_extra(self, info: dict):
         obs = dict(tcp_pose=self.agent.tcp_pose.raw_pose)

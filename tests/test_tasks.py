@@ -97,6 +97,9 @@ def test_state_dict_round_trips(make_env, env_id):
     for key in ("actors", "articulations"):
         for name, value in saved[key].items():
             assert torch.allclose(again[key][name], value, atol=1e-6), name
+    assert set(saved.get("task", {})) == set(task.episode_buffers)
+    for name, value in saved.get("task", {}).items():  # a latch or a running sum of the task's
+        assert torch.equal(again["task"][name], value), name
 
 
 @pytest.mark.parametrize("env_id", NUT_TASKS)

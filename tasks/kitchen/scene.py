@@ -121,6 +121,7 @@ class KitchenEnv(PSLTaskEnv):
     elements: ClassVar[tuple[str, ...]]
     labels = KITCHEN_LABELS
     hand_turn_per_step = 0.5  # the paper's OSC bound: a knob's or a door's turn fits a stage
+    episode_buffers = ("completed",)  # the elements done so far: D4RL drops them off its list
 
     # ------------------------------------------------------------------ layout (world, m)
     strip_x: ClassVar[tuple[float, float]] = (-0.13, -0.07)
@@ -597,27 +598,7 @@ class KitchenEnv(PSLTaskEnv):
         self.kettle.set_pose(Pose.create_from_pq(xyz, yaw_quaternions(yaw)))
         self.kettle.set_linear_velocity(torch.zeros((b, 3)))
         self.kettle.set_angular_velocity(torch.zeros((b, 3)))
-        if not hasattr(self, "completed") or self.completed.shape != (self.num_envs,
-                                                                      len(self.elements)):
-            self.completed = torch.zeros((self.num_envs, len(self.elements)), dtype=torch.bool,
-                                         device=self.device)
-        self.completed[env_idx] = False
-
-    def get_state_dict(self):
-        state = super().get_state_dict()
-        state["task"] = {"completed": self.completed.clone().float()}
-        return state
-
-    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
-        state = dict(state)
-        task = state.pop("task", None)
-        super().set_state_dict(state, env_idx)
-        if task is not None:
-            done = task["completed"].to(self.device).bool()
-            if env_idx is None:
-                self.completed[:] = done
-            else:
-                self.completed[env_idx] = done[env_idx] if len(done) == self.num_envs else done
+        self._reset_episode_buffer("completed", env_idx, len(self.elements), dtype=torch.bool)
 
     # ---------------------------------------------------------------- privileged
     def joint_state(self, name: str) -> torch.Tensor:

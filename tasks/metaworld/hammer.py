@@ -109,6 +109,7 @@ class MWHammerEnv(PSLTaskEnv):
     nail_damping: ClassVar[float] = 2.0
     nail_friction: ClassVar[float] = 0.05
     success_travel: ClassVar[float] = 0.09
+    episode_buffers = ("hammer_drive", "nail_seen")
     face_on_nail: ClassVar[float] = 0.015
     """How far along the joint the hammer's face may be from the nail head's back while the
     nail's travel still counts as the hammer's (m): a push's contact, not a strike from afar."""
@@ -235,11 +236,8 @@ class MWHammerEnv(PSLTaskEnv):
         zeros = torch.zeros((b, self.box.max_dof))
         self.box.set_qpos(zeros)
         self.box.set_qvel(zeros)
-        if not hasattr(self, "hammer_drive") or self.hammer_drive.shape != (self.num_envs,):
-            self.hammer_drive = torch.zeros(self.num_envs, device=self.device)
-            self._nail_seen = torch.zeros(self.num_envs, device=self.device)
-        self.hammer_drive[env_idx] = 0.0
-        self._nail_seen[env_idx] = 0.0
+        self._reset_episode_buffer("hammer_drive", env_idx)
+        self._reset_episode_buffer("nail_seen", env_idx)
 
     def hammer_rest_quaternion(self) -> torch.Tensor:
         """The hammer's frame turned from Meta-World's (yaw -π/2: its handle's +x to -y, the
@@ -273,25 +271,6 @@ class MWHammerEnv(PSLTaskEnv):
             obs["nail_qpos"] = self.box.get_qpos()
         return obs
 
-    def get_state_dict(self):
-        state = super().get_state_dict()
-        state["task"] = {"hammer_drive": self.hammer_drive.clone(),
-                         "nail_seen": self._nail_seen.clone()}
-        return state
-
-    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
-        state = dict(state)
-        task = state.pop("task", None)
-        super().set_state_dict(state, env_idx)
-        if task is not None:
-            for name, buffer in (("hammer_drive", self.hammer_drive),
-                                 ("nail_seen", self._nail_seen)):
-                value = task[name].to(self.device)
-                if env_idx is None:
-                    buffer[:] = value
-                else:
-                    buffer[env_idx] = value[env_idx] if len(value) == self.num_envs else value
-
     # ------------------------------------------------------------- evaluate
     def evaluate(self):
         """Also books the nail's travel since the last call to the hammer when its face is
@@ -302,8 +281,8 @@ class MWHammerEnv(PSLTaskEnv):
         lifted = self.hammer.pose.p[:, 2] > self.hammer_rest_z + 0.02
         aligned = to_nail[:, 1:].norm(dim=-1) < self.nail_head_radius
         on_nail = aligned & (to_nail[:, 0].abs() < self.face_on_nail)
-        self.hammer_drive += torch.where(on_nail, (q - self._nail_seen).clamp(min=0), 0.0)
-        self._nail_seen = q.clone()
+        self.hammer_drive += torch.where(on_nail, (q - self.nail_seen).clamp(min=0), 0.0)
+        self.nail_seen = q.clone()
         return {
             "red_hammer_grasped": grasped,
             "hammer_lifted": lifted,
