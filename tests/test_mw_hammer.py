@@ -166,3 +166,42 @@ def test_cameras_see_the_labels_and_the_nails_estimate_moves_with_it(make_env):
     after = perceiver.look(task, ["nail"]).estimate("nail", noise=False).position
     moved = (after - before).cpu().numpy()
     assert np.allclose(moved, [0.095, 0.0, 0.0], atol=0.005), moved
+
+
+def test_the_seq_brings_the_held_hammer_to_the_nail_as_it_is_held():
+    """PSLEnv (teleport, sim conditions), a scripted grasp of the handle: the Seq's move to the
+    nail carries the hammer without turning it in the hand or about it. Turned to the nail's
+    grasp yaw, as a grasp would be, the hammer swung some 90° and slipped out of the grasp."""
+    from psl_ms.env import PSLEnv
+    from psl_ms.tasks.base import quaternion_yaw
+
+    psl = PSLEnv(ENV, obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    try:
+        for seed in (0, 1):
+            psl.reset(seed=seed)
+            closing, grasped, yaws, offsets = 0, [], [], []
+            for _ in range(25):
+                a = torch.zeros(psl.action_space.shape)
+                d = task.hammer.pose.p[0] - task.agent.tcp_pose.p[0]
+                if closing == 0 and d.norm() > 0.006:  # open, to the handle
+                    a[..., :3], a[..., 6] = (d / 0.1).clamp(-1, 1), 1.0
+                elif closing < 4:
+                    closing, a[..., 6] = closing + 1, -1.0
+                else:  # lift: the grasp condition, then the Seq to the nail
+                    a[..., 2], a[..., 6] = 0.5, -1.0
+                _, _, _, _, info = psl.step(a)
+                grasped.append(bool(task.agent.is_grasping(task.hammer)[0]))
+                yaws.append(float(quaternion_yaw(task.hammer.pose.q)[0]))
+                offsets.append(task.hammer_face()[0] - task.agent.tcp_pose.p[0])
+                if int(info["stage"][0]) == 1:
+                    break
+            assert int(info["stage"][0]) == 1, seed
+            first = grasped.index(True)
+            assert all(grasped[first:]), (seed, grasped)
+            turn = np.abs(np.diff(np.unwrap(yaws[first:])))
+            assert turn.max() < 0.05, (seed, yaws)
+            moved = torch.stack(offsets[first:]).diff(dim=0).norm(dim=-1)  # face from the TCP
+            assert float(moved.max()) < 0.015, (seed, moved)
+    finally:
+        psl.close()
