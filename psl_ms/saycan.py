@@ -21,9 +21,11 @@ a hand-engineered skill would be:
   module stopped short: a vertical bar passes between the fingers to the palm, behind the
   pads), then carry it along the joint: about the hinge (revolute) or along the slide
   (prismatic), either way as for turn.
-`close` has no primitive (the door's travel from its current opening is not estimated), and
-none acts with a held object (a hammer's push of a nail is tool use): such a stage is left
-undone and reported under `no_skill`.
+- push with a held object (the paper's Meta-World skill "hit nail with hammer"): the held
+  object's leading part along the push (from its points) brought to the pushed object's back,
+  at its centre's height and offset, then pushed as above, the hand carrying it.
+`close` has no primitive (the door's travel from its current opening is not estimated): such a
+stage is left undone and reported under `no_skill`.
 
 "Blocked" is proprioceptive: the TCP stops following a command, judged from the third step of a
 motion on (`pd_ee_delta_pose` from rest covers only about 2 mm of the first 1 cm command, which
@@ -34,7 +36,6 @@ the paper's motion-planned skills.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -44,7 +45,7 @@ import numpy as np
 import torch
 
 from psl_ms.sequencing.motion.poses import tcp_z_axis
-from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, collision_boxes
+from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, collision_corners
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import quaternion_yaw
 
@@ -67,6 +68,8 @@ class SayCan:
     push_gap: float = 0.03  # m between the object's back and the TCP before a push
     push_height: float = 0.02  # m risen from where lowering behind the object was blocked
     push_margin: float = 0.04  # m pushed past the condition's distance
+    lead_depth: float = 0.03  # m behind a held object's foremost point that is its leading part
+    push_leg: float = 0.02  # m of a push with a held object between corrections of its height
     turn_step: float = 0.05  # rad commanded per control step of a turn
     turn_margin: float = 0.15  # rad turned past the condition's threshold
     turn_blocked_below: float = 0.01  # rad: less progress than this per step means blocked
@@ -85,6 +88,8 @@ class SayCan:
         self.sequencer = Sequencer(self.task, sequencer)
         self.gripper = OPEN
         self.steps = 0
+        self.in_hand: tuple[str | None, np.ndarray | None] = (None, None)
+        """The object this SayCan grasped and its points in the hand's frame, taken then."""
         arm = self.task.agent.controller.controllers["arm"].config
         # ManiSkill maps a unit action to pos_upper metres and, by its own convention, to
         # rot_lower (negative) radians.
@@ -201,6 +206,9 @@ class SayCan:
         self.lower_until_blocked()
         self.grip(CLOSED)
         self.raise_tcp()
+        # What the hand holds, in its frame, seen where it was picked up (in view of both
+        # cameras, and settled in the grip): by the nail they see a held hammer's face in part
+        self.in_hand = (region, self._to_hand(self._points(region)))
 
     def place(self, region: str) -> None:
         self.lower_until_blocked()
@@ -223,6 +231,40 @@ class SayCan:
         pushed = self.move_by(np.r_[(p["distance"] + self.push_margin + self.push_gap) * d, 0.0])
         self.move_by(np.r_[-pushed * d, 0.0])  # back where the push began: out from under things
         self.raise_tcp()
+        return True
+
+    def push_with(self, tool: str, region: str) -> bool:
+        """Push `region` with the held `tool`, leading with its part foremost along the push
+        (a hammer's striking face): up till the tool clears the object (the Seq module leaves
+        the hand over it, the tool beside or on it), behind it, down to its height, push. Each
+        leg aims from where the hand has got to: the arm sags under a held tool's weight."""
+        p = self.task.stage_params(region, "push")
+        if p.get("direction") is None:
+            return False
+        d = np.r_[np.asarray(p["direction"], dtype=np.float64)[:2], 0.0]
+        d /= np.linalg.norm(d)
+        target = self._points(region)
+        clear = target[:, 2].max() + self.push_gap - self._held_points(tool)[:, 2].min()
+        self.move_by(np.r_[0.0, 0.0, max(clear, 0.0)])  # the tool's bottom over the object
+        centre = target.mean(0)
+        start = centre + ((target @ d).min() - centre @ d) * d - self.push_gap * d
+
+        def lead() -> np.ndarray:  # on the tool's front, at the centre of its leading part
+            points = self._held_points(tool)
+            along = points @ d
+            part = points[along > along.max() - self.lead_depth].mean(0)
+            return part + (along.max() - part @ d) * d
+
+        self.move_by(np.r_[(start - lead())[:2], 0.0])
+        self.move_by(np.r_[0.0, 0.0, (start - lead())[2]])
+        goal, pushed = p["distance"] + self.push_margin + self.push_gap, 0.0
+        while pushed < goal - 1e-3:  # in legs, each regaining the height the arm sagged by
+            leg = min(self.push_leg, goal - pushed)
+            covered = self.move_by(leg * d + np.r_[0.0, 0.0, (start - lead())[2]])
+            pushed += covered
+            if covered < leg / 2:  # blocked: the nail is home
+                break
+        self.move_by(-pushed * d)
         return True
 
     def turn(self, region: str) -> bool:
@@ -279,26 +321,41 @@ class SayCan:
         """Clockwise (seen from above) first, then as `_either_way`."""
         _either_way(lambda a: self.turn_by(a, pivot), angle)
 
+    def _hand_pose(self) -> np.ndarray:
+        """The TCP's pose, world from hand (4 × 4)."""
+        return self.task.agent.tcp_pose.sp.to_transformation_matrix()
+
+    def _to_hand(self, points: np.ndarray) -> np.ndarray:
+        world_to_hand = np.linalg.inv(self._hand_pose())
+        return points @ world_to_hand[:3, :3].T + world_to_hand[:3, 3]
+
+    def _held_points(self, label: str) -> np.ndarray:
+        """A held object's points: with vision estimates, where the hand has carried them
+        since the grasp (as seen now if this SayCan did not grasp it: an episode that starts
+        with it in hand); the simulator's are exact wherever it is."""
+        region, in_hand = self.in_hand
+        if region != label or not isinstance(self.sequencer.estimator, VisionEstimator):
+            return self._points(label)
+        hand = self._hand_pose()
+        return in_hand @ hand[:3, :3].T + hand[:3, 3]
+
     def _points(self, label: str) -> np.ndarray:
         """The label's points as the Seq module sees them: from the cameras with vision
-        estimates, else its collision boxes' corners."""
+        estimates, else its collision shapes' corners."""
         estimator = self.sequencer.estimator
         if isinstance(estimator, VisionEstimator):
             return estimator.scene(0, [label]).points(label).cpu().numpy().astype(np.float64)
-        boxes = [collision_boxes(entity)[0] for entity in self.task.vocabulary[label]]
-        return np.array([corner for lo, hi in boxes
-                         for corner in itertools.product(*zip(lo, hi, strict=True))])
+        return np.concatenate([collision_corners(e) for e in self.task.vocabulary[label]])
 
     # ------------------------------------------------------------------ episodes
     def run(self, plan: Sequence[tuple[str, str]], seed: int) -> dict[str, Any]:
         self.env.reset(seed=seed)
         held = self.task.held_at_start  # an object the episode starts with in the hand
-        self.gripper, self.steps = (OPEN if held is None else CLOSED), 0
+        self.gripper, self.steps, self.in_hand = (OPEN if held is None else CLOSED), 0, (None, None)
         env0 = torch.tensor([0])
         failures, mp_time, reasons, skipped = 0, 0.0, [], []
         for region, condition in plan:
-            outcome = self.sequencer.move_to(region, condition, env0,
-                                             held=held if condition == "place" else None)
+            outcome = self.sequencer.move_to(region, condition, env0, held=held)
             mp_time += outcome.seconds
             failures += int((~outcome.reached).sum())
             reasons += [f"{condition} {region}: {r}" for r in outcome.reason if r]
@@ -308,7 +365,10 @@ class SayCan:
             elif condition == "place":
                 self.place(region)
                 held = None
-            elif (condition not in self.skills or held is not None  # no tool use
+            elif condition == "push" and held is not None:
+                if not self.push_with(held, region):
+                    skipped.append(f"{condition} {region}")
+            elif (condition not in self.skills or held is not None
                   or not getattr(self, condition)(region)):
                 skipped.append(f"{condition} {region}")
         info = self.task.evaluate()

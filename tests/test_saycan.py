@@ -71,3 +71,19 @@ def test_reward_path_finds_no_drop_on_mw_assemblys_place(script):
              ("place b", None, False), ("place b", 0.05, False), ("place b", 0.9, True),
              ("place b", 0.2, True)]
     assert module.drops(trace, 0.02) == [("grasp a", 0.3, 0.1)]
+
+
+@pytest.mark.render
+def test_a_held_hammer_drives_the_nail():
+    """Tool use, the paper's "hit nail with hammer": with vision estimates (the held hammer's
+    points taken as it was picked up, carried with the hand) the hammer's face leads the push
+    and drives the nail home; a push with the hand alone would not count."""
+    baseline = SayCan("MWHammer", {"estimates": "vision", "motion": {"mode": "teleport"}})
+    try:
+        for seed in (0, 1):
+            out = baseline.run(baseline.task.reference_plan, seed=seed)
+            info = baseline.task.evaluate()
+            assert out["no_skill"] == [] and out["success"], (seed, out)
+            assert float(info["hammer_drive"][0]) > baseline.task.success_travel
+    finally:
+        baseline.close()

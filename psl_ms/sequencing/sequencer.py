@@ -17,6 +17,7 @@ official code's reset orientation. A part the task approaches horizontally
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -52,16 +53,46 @@ class Estimate:
             self.grasp = self.position
 
 
+def rigid_bodies(entity) -> list[sapien.physx.PhysxRigidBaseComponent]:
+    """Each sub-scene's PhysX body of an actor or link."""
+    return [obj if isinstance(obj, sapien.physx.PhysxRigidBaseComponent) else
+            obj.find_component_by_type(sapien.physx.PhysxRigidBaseComponent)
+            for obj in entity._objs]
+
+
+def collision_corners(entity) -> np.ndarray:
+    """(N, 3) world points outlining the first sub-scene's body of an actor or link: each
+    collision shape's corners in its own frame (a primitive's box: SAPIEN's capsules and
+    cylinders lie along x), or a mesh's vertices. One box round a body of several shapes is
+    not its outline: a hammer's would put its face in the middle of the box's side."""
+    body = rigid_bodies(entity)[0]
+    points = []
+    for shape in body.get_collision_shapes():
+        if isinstance(shape, (sapien.physx.PhysxCollisionShapeConvexMesh,
+                              sapien.physx.PhysxCollisionShapeTriangleMesh)):
+            local = np.asarray(shape.get_vertices(), dtype=np.float64) * shape.get_scale()
+        elif isinstance(shape, sapien.physx.PhysxCollisionShapePlane):
+            continue
+        else:
+            if isinstance(shape, sapien.physx.PhysxCollisionShapeBox):
+                half = np.asarray(shape.get_half_size(), dtype=np.float64)
+            elif isinstance(shape, sapien.physx.PhysxCollisionShapeSphere):
+                half = np.full(3, shape.get_radius())
+            else:  # capsule or cylinder, along x
+                r = shape.get_radius()
+                cap = r if isinstance(shape, sapien.physx.PhysxCollisionShapeCapsule) else 0.0
+                half = np.array([shape.get_half_length() + cap, r, r])
+            local = np.array(list(itertools.product(*zip(-half, half, strict=True))))
+        pose = (body.get_pose() * shape.get_local_pose()).to_transformation_matrix()
+        points.append(local @ pose[:3, :3].T + pose[:3, 3])
+    return np.concatenate(points)
+
+
 def collision_boxes(entity) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each sub-scene's world-axis collision box (PhysX's own tight AABB) of an actor or link,
     as (low, high) corners."""
-    boxes = []
-    for obj in entity._objs:
-        body = obj if isinstance(obj, sapien.physx.PhysxRigidBaseComponent) else \
-            obj.find_component_by_type(sapien.physx.PhysxRigidBaseComponent)
-        lo, hi = (np.array(v, dtype=np.float64) for v in body.compute_global_aabb_tight())
-        boxes.append((lo, hi))
-    return boxes
+    return [tuple(np.array(v, dtype=np.float64) for v in body.compute_global_aabb_tight())
+            for body in rigid_bodies(entity)]
 
 
 def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
