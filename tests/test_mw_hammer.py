@@ -100,6 +100,23 @@ def test_success_and_push_condition_follow_the_nails_travel_under_the_hammer(mak
     assert not task.evaluate()["success"].any()
 
 
+def test_strikes_that_send_the_nail_on_ahead_of_the_face_count(make_env):
+    """A fast push strikes: within a step the nail slides on 2-3 cm ahead of the face, which
+    catches up at the next. Each strike's travel is the hammer's, not only what the nail
+    moved with the face on it at both ends of a step."""
+    env = make_env(ENV)
+    task = env.unwrapped
+    env.reset(seed=0)
+    for q in (0.0, 0.032, 0.064):
+        set_nail(task, q)
+        put_hammer_on_nail(task)  # the face catches up
+        task.evaluate()
+        set_nail(task, q + 0.03)  # the strike sends the nail on
+        info = task.evaluate()
+    assert abs(float(info["hammer_drive"][0]) - 0.094) < 1e-6
+    assert info["success"].all()
+
+
 def test_a_nail_pushed_home_without_the_hammer_is_not_driven(make_env):
     """The shortcut a policy found on Meta-World's joint-only success: the fingers push the nail
     in while the hammer still lies on the table. The push condition holds (it sees the nail's
@@ -168,40 +185,80 @@ def test_cameras_see_the_labels_and_the_nails_estimate_moves_with_it(make_env):
     assert np.allclose(moved, [0.095, 0.0, 0.0], atol=0.005), moved
 
 
-def test_the_seq_brings_the_held_hammer_to_the_nail_as_it_is_held():
+def grasp_the_hammer(psl, trace: list | None = None) -> dict:
+    """From PSLEnv's stage start, on the policy's actions: open, to the handle's middle, close,
+    lift until the grasp condition moves the episode to the nail's stage. Appends to `trace`
+    after each step whether the hammer is grasped, its yaw and its face from the TCP. Returns
+    the last step's info."""
+    from psl_ms.tasks.base import quaternion_yaw
+
+    task = psl.task
+    closing = 0
+    for _ in range(25):
+        a = torch.zeros(psl.action_space.shape)
+        d = task.hammer.pose.p[0] - task.agent.tcp_pose.p[0]
+        if closing == 0 and d.norm() > 0.006:
+            a[..., :3], a[..., 6] = (d / 0.1).clamp(-1, 1), 1.0
+        elif closing < 4:
+            closing, a[..., 6] = closing + 1, -1.0
+        else:
+            a[..., 2], a[..., 6] = 0.5, -1.0
+        _, _, _, _, info = psl.step(a)
+        if trace is not None:
+            trace.append((bool(task.agent.is_grasping(task.hammer)[0]),
+                          float(quaternion_yaw(task.hammer.pose.q)[0]),
+                          task.hammer_face()[0] - task.agent.tcp_pose.p[0]))
+        if int(info["stage"][0]) == 1:
+            break
+    return info
+
+
+@pytest.fixture(scope="module")
+def psl():
+    from psl_ms.env import PSLEnv
+
+    env = PSLEnv(ENV, obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    yield env
+    env.close()
+
+
+def test_the_seq_brings_the_held_hammer_to_the_nail_as_it_is_held(psl):
     """PSLEnv (teleport, sim conditions), a scripted grasp of the handle: the Seq's move to the
     nail carries the hammer without turning it in the hand or about it. Turned to the nail's
     grasp yaw, as a grasp would be, the hammer swung some 90° and slipped out of the grasp."""
-    from psl_ms.env import PSLEnv
-    from psl_ms.tasks.base import quaternion_yaw
+    for seed in (0, 1):
+        psl.reset(seed=seed)
+        trace = []
+        info = grasp_the_hammer(psl, trace)
+        grasped, yaws, offsets = zip(*trace, strict=True)
+        assert int(info["stage"][0]) == 1, seed
+        first = grasped.index(True)
+        assert all(grasped[first:]), (seed, grasped)
+        turn = np.abs(np.diff(np.unwrap(yaws[first:])))
+        assert turn.max() < 0.05, (seed, yaws)
+        moved = torch.stack(offsets[first:]).diff(dim=0).norm(dim=-1)  # face from the TCP
+        assert float(moved.max()) < 0.015, (seed, moved)
 
-    psl = PSLEnv(ENV, obs="state", sim_backend="physx_cpu", stage_horizon=25)
+
+def test_a_drive_with_the_held_hammer_fits_in_one_stage(psl):
+    """From the nail stage's start, a scripted hand on the policy's actions (the face to just
+    behind the nail head, then forward at 0.06 m a step, no finer than a policy) drives the
+    nail home within the stage's 25 steps, and the task counts it the hammer's."""
     task = psl.task
-    try:
-        for seed in (0, 1):
-            psl.reset(seed=seed)
-            closing, grasped, yaws, offsets = 0, [], [], []
-            for _ in range(25):
-                a = torch.zeros(psl.action_space.shape)
-                d = task.hammer.pose.p[0] - task.agent.tcp_pose.p[0]
-                if closing == 0 and d.norm() > 0.006:  # open, to the handle
-                    a[..., :3], a[..., 6] = (d / 0.1).clamp(-1, 1), 1.0
-                elif closing < 4:
-                    closing, a[..., 6] = closing + 1, -1.0
-                else:  # lift: the grasp condition, then the Seq to the nail
-                    a[..., 2], a[..., 6] = 0.5, -1.0
-                _, _, _, _, info = psl.step(a)
-                grasped.append(bool(task.agent.is_grasping(task.hammer)[0]))
-                yaws.append(float(quaternion_yaw(task.hammer.pose.q)[0]))
-                offsets.append(task.hammer_face()[0] - task.agent.tcp_pose.p[0])
-                if int(info["stage"][0]) == 1:
-                    break
-            assert int(info["stage"][0]) == 1, seed
-            first = grasped.index(True)
-            assert all(grasped[first:]), (seed, grasped)
-            turn = np.abs(np.diff(np.unwrap(yaws[first:])))
-            assert turn.max() < 0.05, (seed, yaws)
-            moved = torch.stack(offsets[first:]).diff(dim=0).norm(dim=-1)  # face from the TCP
-            assert float(moved.max()) < 0.015, (seed, moved)
-    finally:
-        psl.close()
+    for seed in (0, 1):
+        psl.reset(seed=seed)
+        assert int(grasp_the_hammer(psl)["stage"][0]) == 1, seed
+        for _ in range(25):
+            a = torch.zeros(psl.action_space.shape)
+            a[..., 6] = -1.0
+            to = task.nail_back()[0] - task.hammer_face()[0]
+            aim = to - torch.tensor([0.02, 0.0, 0.0])
+            if aim[1:].norm() > 0.01 or aim[0] < -0.01:  # line the face up behind the head
+                a[..., :3] = (aim / 0.1).clamp(-1, 1)
+            else:
+                a[..., 0], a[..., 1:3] = 0.6, (to[1:] / 0.1).clamp(-1, 1)
+            _, _, _, truncated, info = psl.step(a)
+            if bool(info["success"][0]) or bool(truncated[0]):
+                break
+        assert bool(info["success"][0]), (seed, float(task.hammer_drive[0]),
+                                          float(task.nail_qpos[0]))

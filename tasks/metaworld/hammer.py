@@ -109,10 +109,10 @@ class MWHammerEnv(PSLTaskEnv):
     nail_damping: ClassVar[float] = 2.0
     nail_friction: ClassVar[float] = 0.05
     success_travel: ClassVar[float] = 0.09
-    episode_buffers = ("hammer_drive", "nail_seen")
-    face_on_nail: ClassVar[float] = 0.015
-    """How far along the joint the hammer's face may be from the nail head's back while the
-    nail's travel still counts as the hammer's (m): a push's contact, not a strike from afar."""
+    episode_buffers = ("hammer_drive", "nail_seen", "face_was_on_nail")
+    face_on_nail: ClassVar[float] = 0.03
+    """How far along the joint the hammer's face may be from the nail head's back to count as
+    on it (m): a strike's follow-through, within a step, leaves the nail that far ahead."""
 
     # Low on either side, 0.3 m up: the hammer lies on the table and the nail head hangs 11 cm
     # above it, so high views see only their tops (their estimates rose 1.1-1.3 cm). The right
@@ -238,6 +238,7 @@ class MWHammerEnv(PSLTaskEnv):
         self.box.set_qvel(zeros)
         self._reset_episode_buffer("hammer_drive", env_idx)
         self._reset_episode_buffer("nail_seen", env_idx)
+        self._reset_episode_buffer("face_was_on_nail", env_idx, dtype=torch.bool)
 
     def hammer_rest_quaternion(self) -> torch.Tensor:
         """The hammer's frame turned from Meta-World's (yaw -π/2: its handle's +x to -y, the
@@ -273,16 +274,18 @@ class MWHammerEnv(PSLTaskEnv):
 
     # ------------------------------------------------------------- evaluate
     def evaluate(self):
-        """Also books the nail's travel since the last call to the hammer when its face is
-        on the nail head: a delta, so a second call on the same state adds nothing."""
+        """Also books the nail's travel since the last call to the hammer when its face was
+        on the nail head then or is now: a strike sends the nail on ahead of the face, which
+        catches up at the next. A delta, so a second call on the same state adds nothing."""
         grasped = self.agent.is_grasping(self.hammer)
         q = self.nail_qpos
         to_nail = self.nail_back() - self.hammer_face()
         lifted = self.hammer.pose.p[:, 2] > self.hammer_rest_z + 0.02
         aligned = to_nail[:, 1:].norm(dim=-1) < self.nail_head_radius
         on_nail = aligned & (to_nail[:, 0].abs() < self.face_on_nail)
-        self.hammer_drive += torch.where(on_nail, (q - self.nail_seen).clamp(min=0), 0.0)
-        self.nail_seen = q.clone()
+        struck = on_nail | self.face_was_on_nail
+        self.hammer_drive += torch.where(struck, (q - self.nail_seen).clamp(min=0), 0.0)
+        self.nail_seen, self.face_was_on_nail = q.clone(), on_nail
         return {
             "red_hammer_grasped": grasped,
             "hammer_lifted": lifted,
