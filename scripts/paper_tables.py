@@ -131,7 +131,8 @@ def sigma_token(sigma: float) -> str:
     return f"sigma{sigma:g}"
 
 
-RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm"}
+RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm",
+                 r"std(\d+)": "noise to 0.1 over {} steps"}
 """Folder tokens that name an agent recipe other than DrQ-v2's (their label in a cell): such a
 run shares its task's plain cell, a line of its own, rather than leaving the tables."""
 
@@ -664,7 +665,29 @@ def variant_of(config: dict[str, Any] | None) -> str:
         tokens.append(f"hidden{agent['hidden_dim']}")
     if agent.get("critic_layernorm"):
         tokens.append("qln")
+    schedule = agent.get("stddev_schedule")
+    # The state recipe's schedule for state vectors (what `agent=drqv2_state` sets; its
+    # config.yaml keeps drqv2's name and encoder), DrQ-v2's for pixels
+    recipe = "drqv2_state" if config.get("obs") in ("state", "local") else "drqv2"
+    if schedule is not None and schedule != default_schedule(recipe):
+        steps = re.fullmatch(r"linear\([^,]+,[^,]+,\s*(\d+)\)", str(schedule).replace(" ", ""))
+        tokens.append(f"std{steps[1]}" if steps else "stdsched")
     return "".join(f"-{t}" for t in tokens)
+
+
+def default_schedule(agent: str) -> str | None:
+    """The exploration schedule an agent config (`psl_ms/conf/agent/<agent>.yaml`, or what it
+    extends) sets: a run that overrides it is a variant of its recipe."""
+    import yaml
+
+    path = ROOT / "psl_ms" / "conf" / "agent" / f"{agent}.yaml"
+    if not path.exists():
+        return None
+    conf = yaml.safe_load(path.read_text()) or {}
+    if "stddev_schedule" in conf:
+        return str(conf["stddev_schedule"])
+    parents = [d for d in conf.get("defaults", []) if isinstance(d, str) and d != "_self_"]
+    return default_schedule(parents[0]) if parents else None
 
 
 def seq_of(config: dict[str, Any] | None) -> dict[str, Any] | None:

@@ -185,6 +185,22 @@ def test_a_narrower_network_is_its_own_line_in_the_plain_cell(pt, tree, tmp_path
         0.1, False, ("hidden 256", "critic LayerNorm"), ("x",))
 
 
+def test_an_exploration_schedule_other_than_the_recipes_is_a_variant(pt):
+    """State runs decay DrQ-v2's noise over `agent=drqv2_state`'s steps, pixel runs over
+    drqv2's: either is the plain folder; another is `-std<steps>`, labelled in the cell."""
+    state = {"obs": "state", "agent": {"hidden_dim": 256, "critic_layernorm": True,
+                                       "stddev_schedule": "linear(1.0,0.1,20000)"}}
+    assert pt.variant_of(state) == "-hidden256-qln"
+    state["agent"]["stddev_schedule"] = "linear(1.0, 0.1, 100000)"
+    assert pt.variant_of(state) == "-hidden256-qln-std100000"
+    pixels = {"obs": "wrist", "agent": {"stddev_schedule": "linear(1.0,0.1,500000)"}}
+    assert pt.variant_of(pixels) == ""
+    pixels["agent"]["stddev_schedule"] = "linear(1.0,0.1,20000)"
+    assert pt.variant_of(pixels) == "-std20000"
+    assert pt.parse_variant("-hidden256-qln-std100000")[2] == (
+        "hidden 256", "critic LayerNorm", "noise to 0.1 over 100000 steps")
+
+
 def test_a_local_state_run_shares_the_cell_marked_privileged(pt, tree):
     """`obs=local` runs (`psl-local…`) sit beside the state runs, labelled as local state."""
     write_run(tree / "PickPlaceCan" / "psl-local" / "seed1", [(100, 1000, 0.3), (200, 2000, 0.7)],
