@@ -83,7 +83,7 @@ def collision_corners(entity) -> np.ndarray:
                 cap = r if isinstance(shape, sapien.physx.PhysxCollisionShapeCapsule) else 0.0
                 half = np.array([shape.get_half_length() + cap, r, r])
             local = np.array(list(itertools.product(*zip(-half, half, strict=True))))
-        pose = (body.get_pose() * shape.get_local_pose()).to_transformation_matrix()
+        pose = (body.entity_pose * shape.get_local_pose()).to_transformation_matrix()
         points.append(local @ pose[:3, :3].T + pose[:3, 3])
     return np.concatenate(points)
 
