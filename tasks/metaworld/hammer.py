@@ -62,7 +62,8 @@ class MWHammerEnv(PSLTaskEnv):
 
     **Success Conditions:**
     - the hammer has driven the nail in by more than 9 cm (Meta-World's `NailSlideJoint`
-      qpos > 0.09, counted only while the hammer's striking face is on the nail head's back).
+      qpos > 0.09, counted only over steps that the hammer's striking face began or ended on
+      the nail head's back).
       Meta-World asks only for the joint; a policy trained on that pushes the nail home with
       its fingers before it ever holds the hammer, and the task is named for the hammer.
     """
