@@ -215,12 +215,19 @@ class SayCan:
         self.grip(OPEN)
         self.raise_tcp()
 
-    def push(self, region: str) -> bool:
+    def _push_params(self, region: str) -> tuple[dict[str, Any], np.ndarray] | None:
+        """The stage's push parameters and its horizontal unit direction (3-vector); None
+        where the task gives no direction."""
         p = self.task.stage_params(region, "push")
         if p.get("direction") is None:
+            return None
+        d = np.r_[np.asarray(p["direction"], dtype=np.float64)[:2], 0.0]
+        return p, d / np.linalg.norm(d)
+
+    def push(self, region: str) -> bool:
+        if (params := self._push_params(region)) is None:
             return False
-        d = np.asarray(p["direction"], dtype=np.float64)[:2]
-        d /= np.linalg.norm(d)
+        p, d = params[0], params[1][:2]
         self.open_hand()  # the two fingertips either side of the push: a two-point contact
         self.raise_tcp(self.push_clear)
         self._face(d)
@@ -238,11 +245,9 @@ class SayCan:
         (a hammer's striking face): up till the tool clears the object (the Seq module leaves
         the hand over it, the tool beside or on it), behind it, down to its height, push. Each
         leg aims from where the hand has got to: the arm sags under a held tool's weight."""
-        p = self.task.stage_params(region, "push")
-        if p.get("direction") is None:
+        if (params := self._push_params(region)) is None:
             return False
-        d = np.r_[np.asarray(p["direction"], dtype=np.float64)[:2], 0.0]
-        d /= np.linalg.norm(d)
+        p, d = params
         target = self._points(region)
         clear = target[:, 2].max() + self.push_gap - self._held_points(tool)[:, 2].min()
         self.move_by(np.r_[0.0, 0.0, max(clear, 0.0)])  # the tool's bottom over the object

@@ -675,19 +675,13 @@ def variant_of(config: dict[str, Any] | None) -> str:
     return "".join(f"-{t}" for t in tokens)
 
 
-def default_schedule(agent: str) -> str | None:
-    """The exploration schedule an agent config (`psl_ms/conf/agent/<agent>.yaml`, or what it
-    extends) sets: a run that overrides it is a variant of its recipe."""
+def default_schedule(agent: str) -> str:
+    """The exploration schedule `psl_ms/conf/agent/<agent>.yaml` sets: a run that overrides it
+    is a variant of its recipe."""
     import yaml
 
-    path = ROOT / "psl_ms" / "conf" / "agent" / f"{agent}.yaml"
-    if not path.exists():
-        return None
-    conf = yaml.safe_load(path.read_text()) or {}
-    if "stddev_schedule" in conf:
-        return str(conf["stddev_schedule"])
-    parents = [d for d in conf.get("defaults", []) if isinstance(d, str) and d != "_self_"]
-    return default_schedule(parents[0]) if parents else None
+    conf = yaml.safe_load((ROOT / "psl_ms" / "conf" / "agent" / f"{agent}.yaml").read_text())
+    return str(conf["stddev_schedule"])
 
 
 def seq_of(config: dict[str, Any] | None) -> dict[str, Any] | None:

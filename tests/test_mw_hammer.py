@@ -66,6 +66,15 @@ def test_resting_hammer_and_pushed_nail_stay_put(make_env):
     assert 0.05 < q <= task.nail_travel + 1e-4 and abs(float(task.nail_qpos[0]) - q) < 1e-5
 
 
+def nail_pushed_from_now(env):
+    """The nail stage's sim push condition (the task's `condition_params`), from the state now:
+    a call says whether it holds."""
+    checker = StageConditions({"source": "sim"})
+    stage = Stage("nail", params=env.unwrapped.condition_params()["push"])
+    start = TruthSnapshot.capture(env)
+    return lambda: checker.met("push", TruthSnapshot.capture(env), start, stage)
+
+
 def put_hammer_on_nail(task) -> None:
     """Teleport the hammer (its orientation kept) so that its striking face sits on the back of
     the nail head."""
@@ -81,15 +90,12 @@ def test_success_and_push_condition_follow_the_nails_travel_under_the_hammer(mak
     env = make_env(ENV)
     task = env.unwrapped
     env.reset(seed=0)
-    checker = StageConditions({"source": "sim"})
-    stage = Stage("nail", params=task.condition_params()["push"])
-    start = TruthSnapshot.capture(env)
+    pushed = nail_pushed_from_now(env)
     for q in (0.0, 0.03, 0.085, 0.089, 0.0905, 0.095, 0.1):
         set_nail(task, q)
         put_hammer_on_nail(task)
         info = task.evaluate()
-        met = checker.met("push", TruthSnapshot.capture(env), start, stage)
-        assert met == bool(info["success"][0]) == (q > task.success_travel), q
+        assert pushed() == bool(info["success"][0]) == (q > task.success_travel), q
         assert abs(float(info["hammer_drive"][0]) - q) < 1e-6
         r = task.compute_normalized_dense_reward(None, None, info)
         assert ((0 <= r) & (r <= 1)).all()
@@ -125,12 +131,10 @@ def test_a_nail_pushed_home_without_the_hammer_is_not_driven(make_env):
     env = make_env(ENV)
     task = env.unwrapped
     env.reset(seed=0)
-    checker = StageConditions({"source": "sim"})
-    stage = Stage("nail", params=task.condition_params()["push"])
-    start = TruthSnapshot.capture(env)
+    pushed = nail_pushed_from_now(env)
     set_nail(task, 0.095)
     info = task.evaluate()
-    assert checker.met("push", TruthSnapshot.capture(env), start, stage)
+    assert pushed()
     assert not info["success"].any() and float(info["hammer_drive"][0]) == 0.0
     put_hammer_on_nail(task)
     info = task.evaluate()
@@ -151,14 +155,12 @@ def test_oracle_drives_the_nail_and_the_push_condition_fires(make_env):
     env = make_env(ENV, control_mode="pd_ee_pose", max_episode_steps=2000)
     task = env.unwrapped
     env.reset(seed=0)
-    start = TruthSnapshot.capture(env)
+    pushed = nail_pushed_from_now(env)
     oracle = Oracle.for_env(env)
     oracle.solve()
     info = task.evaluate()
     assert info["success"].all() and info["red_hammer_grasped"].all()
-    stage = Stage("nail", params=task.condition_params()["push"])
-    assert StageConditions({"source": "sim"}).met("push", TruthSnapshot.capture(env), start,
-                                                  stage)
+    assert pushed()
     assert oracle.steps <= 200  # inside the registered episode
 
 

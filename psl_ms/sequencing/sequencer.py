@@ -243,8 +243,8 @@ class Sequencer:
         closing = self._nearest_closing(est.yaw + math.pi / 2)
         if held is not None:  # a tool in the hand (a hammer to a nail) arrives as it is held,
             # not swung about the hand to the region's yaw, which is no grasp's
-            holding = self.task.agent.is_grasping(self.task.vocabulary[held][0])
-            closing = torch.where(holding.to(closing.device), self._current_closing_yaw(),
+            closing = torch.where(self.task.is_grasped(held).to(closing.device),
+                                  self._current_closing_yaw(),
                                   closing)
         return [Pose.create_from_pq(p, top_down_quaternion(closing))] * len(turns), est
 
