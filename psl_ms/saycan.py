@@ -45,7 +45,7 @@ import numpy as np
 import torch
 
 from psl_ms.sequencing.motion.poses import tcp_z_axis
-from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, collision_corners
+from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, behind, leading_point
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import quaternion_yaw
 
@@ -68,7 +68,6 @@ class SayCan:
     push_gap: float = 0.03  # m between the object's back and the TCP before a push
     push_height: float = 0.02  # m risen from where lowering behind the object was blocked
     push_margin: float = 0.04  # m pushed past the condition's distance
-    lead_depth: float = 0.03  # m behind a held object's foremost point that is its leading part
     push_leg: float = 0.02  # m of a push with a held object between corrections of its height
     turn_step: float = 0.05  # rad commanded per control step of a turn
     turn_margin: float = 0.15  # rad turned past the condition's threshold
@@ -208,7 +207,7 @@ class SayCan:
         self.raise_tcp()
         # What the hand holds, in its frame, seen where it was picked up (in view of both
         # cameras, and settled in the grip): by the nail they see a held hammer's face in part
-        self.in_hand = (region, self._to_hand(self._points(region)))
+        self.in_hand = (region, self._to_hand(self.sequencer.points(region)))
 
     def place(self, region: str) -> None:
         self.lower_until_blocked()
@@ -218,11 +217,8 @@ class SayCan:
     def _push_params(self, region: str) -> tuple[dict[str, Any], np.ndarray] | None:
         """The stage's push parameters and its horizontal unit direction (3-vector); None
         where the task gives no direction."""
-        p = self.task.stage_params(region, "push")
-        if p.get("direction") is None:
-            return None
-        d = np.r_[np.asarray(p["direction"], dtype=np.float64)[:2], 0.0]
-        return p, d / np.linalg.norm(d)
+        d = self.sequencer.push_direction(region)
+        return None if d is None else (self.task.stage_params(region, "push"), d)
 
     def push(self, region: str) -> bool:
         if (params := self._push_params(region)) is None:
@@ -231,8 +227,8 @@ class SayCan:
         self.open_hand()  # the two fingertips either side of the push: a two-point contact
         self.raise_tcp(self.push_clear)
         self._face(d)
-        behind = max(0.0, float(((self._points(region)[:, :2] - self.tcp()[:2]) @ -d).max()))
-        self.move_by(np.r_[-(behind + self.push_gap) * d, 0.0])
+        back = (self.sequencer.points(region)[:, :2] - self.tcp()[:2]) @ -d
+        self.move_by(np.r_[-(max(0.0, float(back.max())) + self.push_gap) * d, 0.0])
         self.lower_until_blocked(patience=2, max_steps=4 * self.max_lower_steps)
         self.raise_tcp(self.push_height)
         pushed = self.move_by(np.r_[(p["distance"] + self.push_margin + self.push_gap) * d, 0.0])
@@ -248,17 +244,13 @@ class SayCan:
         if (params := self._push_params(region)) is None:
             return False
         p, d = params
-        target = self._points(region)
+        target = self.sequencer.points(region)
         clear = target[:, 2].max() + self.push_gap - self._held_points(tool)[:, 2].min()
         self.move_by(np.r_[0.0, 0.0, max(clear, 0.0)])  # the tool's bottom over the object
-        centre = target.mean(0)
-        start = centre + ((target @ d).min() - centre @ d) * d - self.push_gap * d
+        start = behind(target, d, self.push_gap)
 
         def lead() -> np.ndarray:  # on the tool's front, at the centre of its leading part
-            points = self._held_points(tool)
-            along = points @ d
-            part = points[along > along.max() - self.lead_depth].mean(0)
-            return part + (along.max() - part @ d) * d
+            return leading_point(self._held_points(tool), d, self.sequencer.motion.tool_lead_depth)
 
         self.move_by(np.r_[(start - lead())[:2], 0.0])
         self.move_by(np.r_[0.0, 0.0, (start - lead())[2]])
@@ -340,17 +332,9 @@ class SayCan:
         with it in hand); the simulator's are exact wherever it is."""
         region, in_hand = self.in_hand
         if region != label or not isinstance(self.sequencer.estimator, VisionEstimator):
-            return self._points(label)
+            return self.sequencer.points(label)
         hand = self._hand_pose()
         return in_hand @ hand[:3, :3].T + hand[:3, 3]
-
-    def _points(self, label: str) -> np.ndarray:
-        """The label's points as the Seq module sees them: from the cameras with vision
-        estimates, else its collision shapes' corners."""
-        estimator = self.sequencer.estimator
-        if isinstance(estimator, VisionEstimator):
-            return estimator.scene(0, [label]).points(label).cpu().numpy().astype(np.float64)
-        return np.concatenate([collision_corners(e) for e in self.task.vocabulary[label]])
 
     # ------------------------------------------------------------------ episodes
     def run(self, plan: Sequence[tuple[str, str]], seed: int) -> dict[str, Any]:

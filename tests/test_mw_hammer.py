@@ -242,6 +242,29 @@ def test_the_seq_brings_the_held_hammer_to_the_nail_as_it_is_held(psl):
         assert float(moved.max()) < 0.015, (seed, moved)
 
 
+@pytest.mark.parametrize("estimates", ["sim", "vision"])
+def test_the_seq_brings_the_held_hammers_face_just_behind_the_nail(estimates):
+    """The nail stage starts with the hammer's striking face lined up behind the nail head,
+    `tool_gap` off its back, not with the TCP over the nail (the face 16 cm to the side, which
+    a policy's exploration did not cross). Vision finds the face from the cameras' view of the
+    held hammer."""
+    from psl_ms.env import PSLEnv
+
+    env = PSLEnv(ENV, obs="state", sim_backend="physx_cpu", stage_horizon=25,
+                 sequencer={"estimates": estimates})
+    gap = env.sequencer.motion.tool_gap
+    try:
+        for seed in (0, 1):
+            env.reset(seed=seed)
+            assert int(grasp_the_hammer(env)["stage"][0]) == 1, seed
+            assert bool(env.task.agent.is_grasping(env.task.hammer)[0]), seed
+            off = (env.task.nail_back() - env.task.hammer_face())[0]
+            assert gap <= float(off[0]) < gap + 0.01, (seed, off)
+            assert float(off[1:].norm()) < 0.008, (seed, off)
+    finally:
+        env.close()
+
+
 def test_a_drive_with_the_held_hammer_fits_in_one_stage(psl):
     """From the nail stage's start, a scripted hand on the policy's actions (the face to just
     behind the nail head, then forward at 0.06 m a step, no finer than a policy) drives the

@@ -1,5 +1,6 @@
 """The PSL episode: sequencing to each stage, stage conditions and timeouts, the E2E baseline."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -386,3 +387,21 @@ def test_batched_ik_path_reaches_the_target(make_env):
     assert torch.linalg.norm(task.agent.tcp_pose.p - target.p) < 0.006
     far = Pose.create_from_pq(target.p + torch.tensor([2.0, 0.0, 0.0]), target.q)
     assert not mover.solve_ik(far, idx)[1].any()
+
+
+def test_a_tools_leading_part_and_where_a_push_starts():
+    """A T of points (a handle along y, a head across it at x 0.10-0.14): along +x the
+    leading part is the head's face, at the face's centre, not the T's foremost corner or the
+    head's middle; a box's push starts `gap` behind its back, in line with its centre."""
+    from psl_ms.sequencing.sequencer import behind, leading_point
+
+    handle = np.stack(np.meshgrid(np.linspace(0.0, 0.02, 3), np.linspace(0.0, 0.3, 16),
+                                  [0.0, 0.02]), -1).reshape(-1, 3)
+    head = np.stack(np.meshgrid(np.linspace(0.10, 0.14, 5), np.linspace(0.24, 0.30, 7),
+                                [0.0, 0.02]), -1).reshape(-1, 3)
+    tool = np.concatenate([handle, head])
+    d = np.array([1.0, 0.0, 0.0])
+    assert np.allclose(leading_point(tool, d, 0.03), [0.14, 0.27, 0.01])
+    box = np.array([[x, y, z] for x in (0.3, 0.4) for y in (-0.1, 0.1) for z in (0.0, 0.2)])
+    assert np.allclose(behind(box, d, 0.02), [0.28, 0.0, 0.1])
+    assert np.allclose(behind(box, -d, 0.02), [0.42, 0.0, 0.1])

@@ -12,7 +12,9 @@ Targets follow the official code: a top-down TCP over the estimate with the fing
 across the object's principal axis (yaw + π/2), raised by a per-task offset for grasps and by
 `place_offset` for places, where a held object comes square to the robot's axes as at the
 official code's reset orientation. A part the task approaches horizontally
-(`PSLTaskEnv.approach`) gets a TCP pointing that way, the offset short of it.
+(`PSLTaskEnv.approach`) gets a TCP pointing that way, the offset short of it. A push with a
+held tool (a hammer to a nail) starts with the tool's leading part just behind the region, as a
+place brings the held object, not the TCP, to its target.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any
 import numpy as np
 import sapien
 import torch
+from mani_skill.utils.geometry.rotation_conversions import quaternion_to_matrix
 from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.sequencing.motion.config import MotionConfig
@@ -60,12 +63,12 @@ def rigid_bodies(entity) -> list[sapien.physx.PhysxRigidBaseComponent]:
             for obj in entity._objs]
 
 
-def collision_corners(entity) -> np.ndarray:
-    """(N, 3) world points outlining the first sub-scene's body of an actor or link: each
-    collision shape's corners in its own frame (a primitive's box: SAPIEN's capsules and
-    cylinders lie along x), or a mesh's vertices. One box round a body of several shapes is
-    not its outline: a hammer's would put its face in the middle of the box's side."""
-    body = rigid_bodies(entity)[0]
+def collision_corners(entity, i: int = 0) -> np.ndarray:
+    """(N, 3) world points outlining sub-scene `i`'s body of an actor or link: each collision
+    shape's corners in its own frame (a primitive's box: SAPIEN's capsules and cylinders lie
+    along x), or a mesh's vertices. One box round a body of several shapes is not its outline:
+    a hammer's would put its face in the middle of the box's side."""
+    body = rigid_bodies(entity)[i]
     points = []
     for shape in body.get_collision_shapes():
         if isinstance(shape, (sapien.physx.PhysxCollisionShapeConvexMesh,
@@ -86,6 +89,22 @@ def collision_corners(entity) -> np.ndarray:
         pose = (body.entity_pose * shape.get_local_pose()).to_transformation_matrix()
         points.append(local @ pose[:3, :3].T + pose[:3, 3])
     return np.concatenate(points)
+
+
+def leading_point(points: np.ndarray, direction: np.ndarray, depth: float) -> np.ndarray:
+    """Where points (N, 3) lead a move along the unit `direction`: the centre of their part
+    within `depth` of the foremost (a hammer's striking face, not its head's middle), brought
+    forward to the foremost's plane."""
+    along = points @ direction
+    part = points[along > along.max() - depth].mean(0)
+    return part + (along.max() - part @ direction) * direction
+
+
+def behind(points: np.ndarray, direction: np.ndarray, gap: float) -> np.ndarray:
+    """The point `gap` behind points' (N, 3) rearmost extent along the unit `direction`, in
+    line with their centre: where a push of them starts."""
+    centre = points.mean(0)
+    return centre + ((points @ direction).min() - centre @ direction - gap) * direction
 
 
 def collision_boxes(entity) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -210,7 +229,8 @@ class Sequencer:
 
         Grasps close over the estimate, or over its handle where the task grasps by handles;
         a place brings the held object's centre, not the TCP, over the region: an object held
-        off-centre (a nut by its handle) lands on its target."""
+        off-centre (a nut by its handle) lands on its target. A push with a held tool brings
+        its leading part behind the region (`_tool_behind`)."""
         targets, est = self.targets(label, condition, held, (turn,))
         return targets[0], est
 
@@ -243,10 +263,51 @@ class Sequencer:
         closing = self._nearest_closing(est.yaw + math.pi / 2)
         if held is not None:  # a tool in the hand (a hammer to a nail) arrives as it is held,
             # not swung about the hand to the region's yaw, which is no grasp's
-            closing = torch.where(self.task.is_grasped(held).to(closing.device),
-                                  self._current_closing_yaw(),
-                                  closing)
+            grasped = self.task.is_grasped(held).to(closing.device)
+            closing = torch.where(grasped, self._current_closing_yaw(), closing)
+            if condition == "push" and (d := self.push_direction(label)) is not None:
+                lead = self._tool_behind(held, label, d, closing)
+                p = torch.where(grasped[:, None] & torch.isfinite(lead), lead, p)
         return [Pose.create_from_pq(p, top_down_quaternion(closing))] * len(turns), est
+
+    def push_direction(self, label: str) -> np.ndarray | None:
+        """The horizontal unit direction (3,) of the task's push of `label`; None where it
+        gives none."""
+        direction = self.task.stage_params(label, "push").get("direction")
+        if direction is None:
+            return None
+        d = np.r_[np.asarray(direction, dtype=np.float64)[:2], 0.0]
+        return d / np.linalg.norm(d)
+
+    def points(self, label: str, i: int = 0) -> np.ndarray:
+        """The label's points (N, 3) in env `i` as this Sequencer sees them: from the cameras
+        with vision estimates, else its collision shapes' corners."""
+        if isinstance(self.estimator, VisionEstimator):
+            cloud = self.estimator.scene(i, [label]).points(label)
+            return cloud.cpu().numpy().astype(np.float64)
+        return np.concatenate([collision_corners(e, i) for e in self.task.vocabulary[label]])
+
+    def _tool_behind(self, tool: str, region: str, direction: np.ndarray,
+                     closing: torch.Tensor) -> torch.Tensor:
+        """TCP positions (B, 3) that put a held tool's leading part along a push (a hammer's
+        striking face) `tool_gap` behind the region, level with its centre, the hand turned to
+        `closing` top-down: the tool then meets what it pushes as a place's held object meets
+        its target. NaN for an env where either has no points."""
+        tcp = self.task.agent.tcp_pose
+        now = quaternion_to_matrix(tcp.q).double().cpu().numpy()
+        goal = quaternion_to_matrix(top_down_quaternion(closing)).double().cpu().numpy()
+        hand = tcp.p.double().cpu().numpy()
+        rows = []
+        for i in range(len(hand)):
+            tool_points, region_points = self.points(tool, i), self.points(region, i)
+            if len(tool_points) == 0 or len(region_points) == 0:
+                rows.append(np.full(3, np.nan))
+                continue
+            lead = leading_point(tool_points, direction, self.motion.tool_lead_depth)
+            in_hand = now[i].T @ (lead - hand[i])
+            rows.append(behind(region_points, direction, self.motion.tool_gap)
+                        - goal[i] @ in_hand)
+        return torch.as_tensor(np.stack(rows), dtype=tcp.p.dtype, device=closing.device)
 
     def _carry(self, held: str, region: torch.Tensor,
                extras: Sequence[int]) -> list[tuple[torch.Tensor, torch.Tensor]]:

@@ -42,6 +42,8 @@ motion:
   handle_inset: 0.018          # m in from the handle's tip: fingers clear of the nut's ring
   place_turn: 1.5707963267948966  # rad; a held object turns to the robot's axes + k steps for a place; 0: never
   place_turn_min_lever: 0.02   # m, objects held closer than this to their centre are not turned
+  tool_gap: 0.02               # m, a held tool's leading part to the region's back at a push's start
+  tool_lead_depth: 0.03        # m behind a held tool's foremost point: its leading part (a face)
   device: cpu
 
 perception:

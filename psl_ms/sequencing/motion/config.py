@@ -87,6 +87,10 @@ class MotionConfig:
     region (π/2: a nut arrives square to the robot's axes, and to its peg); 0: never turns."""
     place_turn_min_lever: float
     """Objects held closer than this (m) to their centre are not turned."""
+    tool_gap: float
+    """m between a held tool's leading part and the region's back at a push's start."""
+    tool_lead_depth: float
+    """m behind a held tool's foremost point along a push that is its leading part."""
     device: str
 
     @classmethod
