@@ -321,7 +321,7 @@ class Sequencer:
         whatever its spawn yaw (a square nut at 45° clears its peg by 0.15 mm). Envs whose hand
         holds nothing get neither; an object with no estimate turns from the hand's yaw."""
         task = self.task
-        grasped = task.agent.is_grasping(task.vocabulary[held][0])
+        grasped = task.is_grasped(held)
         est = self.estimate(held, self.motion.part(self.task))
         lever = (task.agent.tcp_pose.p - est.position)[:, :2]
         # A small held object can vanish inside the hand from both cameras (a bread slice):
