@@ -69,6 +69,8 @@ def collision_corners(entity, i: int = 0) -> np.ndarray:
     along x), or a mesh's vertices. One box round a body of several shapes is not its outline:
     a hammer's would put its face in the middle of the box's side."""
     body = rigid_bodies(entity)[i]
+    raw = entity.pose.raw_pose[i].double().cpu().numpy()  # kept current on the GPU sim too
+    frame = sapien.Pose(raw[:3], raw[3:])
     points = []
     for shape in body.get_collision_shapes():
         if isinstance(shape, (sapien.physx.PhysxCollisionShapeConvexMesh,
@@ -86,7 +88,7 @@ def collision_corners(entity, i: int = 0) -> np.ndarray:
                 cap = r if isinstance(shape, sapien.physx.PhysxCollisionShapeCapsule) else 0.0
                 half = np.array([shape.get_half_length() + cap, r, r])
             local = np.array(list(itertools.product(*zip(-half, half, strict=True))))
-        pose = (body.entity_pose * shape.get_local_pose()).to_transformation_matrix()
+        pose = (frame * shape.get_local_pose()).to_transformation_matrix()
         points.append(local @ pose[:3, :3].T + pose[:3, 3])
     return np.concatenate(points)
 
