@@ -75,12 +75,13 @@ def nail_pushed_from_now(env):
     return lambda: checker.met("push", TruthSnapshot.capture(env), start, stage)
 
 
-def put_hammer_on_nail(task) -> None:
+def put_hammer_on_nail(task, aside: float = 0.0) -> None:
     """Teleport the hammer (its orientation kept) so that its striking face sits on the back of
-    the nail head."""
+    the nail head, its centre `aside` m off the nail's axis sideways."""
     pose = task.hammer.pose
-    task.hammer.set_pose(Pose.create_from_pq(pose.p + task.nail_back() - task.hammer_face(),
-                                             pose.q))
+    shift = task.nail_back() - task.hammer_face()
+    shift[:, 1] += aside
+    task.hammer.set_pose(Pose.create_from_pq(pose.p + shift, pose.q))
 
 
 def test_success_and_push_condition_follow_the_nails_travel_under_the_hammer(make_env):
@@ -121,6 +122,25 @@ def test_strikes_that_send_the_nail_on_ahead_of_the_face_count(make_env):
         info = task.evaluate()
     assert abs(float(info["hammer_drive"][0]) - 0.094) < 1e-6
     assert info["success"].all()
+
+
+def test_the_faces_rim_drives_the_nail_and_a_face_beside_it_does_not(make_env):
+    """The face is a disc wider than the nail head: off the nail's axis by less than the two
+    radii, its rim is on the head's back and drives it (a policy's strikes land so, 3-6 cm
+    aside); clear of the head, the nail's travel is not the hammer's."""
+    env = make_env(ENV)
+    task = env.unwrapped
+    reach = task.nail_head_radius + task.head_parts[1][1]
+    for aside, driven in ((0.05, True), (reach + 0.01, False)):
+        env.reset(seed=0)
+        for q in (0.0, 0.032, 0.064):
+            set_nail(task, q)
+            put_hammer_on_nail(task, aside)
+            task.evaluate()
+            set_nail(task, q + 0.03)
+            info = task.evaluate()
+        assert bool(info["success"][0]) == driven, aside
+        assert abs(float(info["hammer_drive"][0]) - (0.094 if driven else 0.0)) < 1e-6, aside
 
 
 def test_a_nail_pushed_home_without_the_hammer_is_not_driven(make_env):

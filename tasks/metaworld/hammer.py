@@ -63,7 +63,8 @@ class MWHammerEnv(PSLTaskEnv):
     **Success Conditions:**
     - the hammer has driven the nail in by more than 9 cm (Meta-World's `NailSlideJoint`
       qpos > 0.09, counted only over steps that the hammer's striking face began or ended on
-      the nail head's back).
+      the nail head's back: within `face_on_nail` of it along the joint, the two discs
+      overlapping across it).
       Meta-World asks only for the joint; a policy trained on that pushes the nail home with
       its fingers before it ever holds the hammer, and the task is named for the hammer.
     """
@@ -282,7 +283,9 @@ class MWHammerEnv(PSLTaskEnv):
         q = self.nail_qpos
         to_nail = self.nail_back() - self.hammer_face()
         lifted = self.hammer.pose.p[:, 2] > self.hammer_rest_z + 0.02
-        aligned = to_nail[:, 1:].norm(dim=-1) < self.nail_head_radius
+        # Seen along the joint, the face (a disc of the head's outer radius) overlaps the nail
+        # head: its rim drives the nail as well as its centre does
+        aligned = to_nail[:, 1:].norm(dim=-1) < self.nail_head_radius + self.head_parts[1][1]
         on_nail = aligned & (to_nail[:, 0].abs() < self.face_on_nail)
         struck = on_nail | self.face_was_on_nail
         self.hammer_drive += torch.where(struck, (q - self.nail_seen).clamp(min=0), 0.0)
