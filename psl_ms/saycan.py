@@ -240,8 +240,8 @@ class SayCan:
         """Push `region` with the held `tool`, leading with its part foremost along the push
         (a hammer's striking face): up till the tool clears the object (from wherever the Seq
         module left it: the tool behind it, or beside or on it), behind it, down to its height,
-        push. Each
-        leg aims from where the hand has got to: the arm sags under a held tool's weight."""
+        push. Each leg aims from where the hand has got to: the arm sags under a held tool's
+        weight."""
         if (params := self._push_params(region)) is None:
             return False
         p, d = params

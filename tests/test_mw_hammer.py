@@ -107,6 +107,18 @@ def test_success_and_push_condition_follow_the_nails_travel_under_the_hammer(mak
     assert not task.evaluate()["success"].any()
 
 
+def strike_home(task, aside: float = 0.0) -> dict:
+    """Three strikes that send the nail from 0 to 9.4 cm, each 3 cm on ahead of the face, which
+    catches up (`aside` m off the nail's axis) before the next. The last evaluate's info."""
+    for q in (0.0, 0.032, 0.064):
+        set_nail(task, q)
+        put_hammer_on_nail(task, aside)  # the face catches up
+        task.evaluate()
+        set_nail(task, q + 0.03)  # the strike sends the nail on
+        info = task.evaluate()
+    return info
+
+
 def test_strikes_that_send_the_nail_on_ahead_of_the_face_count(make_env):
     """A fast push strikes: within a step the nail slides on 2-3 cm ahead of the face, which
     catches up at the next. Each strike's travel is the hammer's, not only what the nail
@@ -114,12 +126,7 @@ def test_strikes_that_send_the_nail_on_ahead_of_the_face_count(make_env):
     env = make_env(ENV)
     task = env.unwrapped
     env.reset(seed=0)
-    for q in (0.0, 0.032, 0.064):
-        set_nail(task, q)
-        put_hammer_on_nail(task)  # the face catches up
-        task.evaluate()
-        set_nail(task, q + 0.03)  # the strike sends the nail on
-        info = task.evaluate()
+    info = strike_home(task)
     assert abs(float(info["hammer_drive"][0]) - 0.094) < 1e-6
     assert info["success"].all()
 
@@ -133,12 +140,7 @@ def test_the_faces_rim_drives_the_nail_and_a_face_beside_it_does_not(make_env):
     reach = task.nail_head_radius + task.head_parts[1][1]
     for aside, driven in ((0.05, True), (reach + 0.01, False)):
         env.reset(seed=0)
-        for q in (0.0, 0.032, 0.064):
-            set_nail(task, q)
-            put_hammer_on_nail(task, aside)
-            task.evaluate()
-            set_nail(task, q + 0.03)
-            info = task.evaluate()
+        info = strike_home(task, aside)
         assert bool(info["success"][0]) == driven, aside
         assert abs(float(info["hammer_drive"][0]) - (0.094 if driven else 0.0)) < 1e-6, aside
 

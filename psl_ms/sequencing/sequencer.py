@@ -284,10 +284,17 @@ class Sequencer:
     def points(self, label: str, i: int = 0) -> np.ndarray:
         """The label's points (N, 3) in env `i` as this Sequencer sees them: from the cameras
         with vision estimates, else its collision shapes' corners."""
+        return self.points_of([label], i)[label]
+
+    def points_of(self, labels: Sequence[str], i: int = 0) -> dict[str, np.ndarray]:
+        """`points` of several labels, from one look of the cameras."""
         if isinstance(self.estimator, VisionEstimator):
-            cloud = self.estimator.scene(i, [label]).points(label)
-            return cloud.cpu().numpy().astype(np.float64)
-        return np.concatenate([collision_corners(e, i) for e in self.task.vocabulary[label]])
+            scene = self.estimator.scene(i, list(labels))
+            return {label: scene.points(label).cpu().numpy().astype(np.float64)
+                    for label in labels}
+        return {label: np.concatenate([collision_corners(e, i)
+                                       for e in self.task.vocabulary[label]])
+                for label in labels}
 
     def _tool_behind(self, tool: str, region: str, direction: np.ndarray,
                      closing: torch.Tensor) -> torch.Tensor:
@@ -301,7 +308,8 @@ class Sequencer:
         hand = tcp.p.double().cpu().numpy()
         rows = []
         for i in range(len(hand)):
-            tool_points, region_points = self.points(tool, i), self.points(region, i)
+            seen = self.points_of([tool, region], i)
+            tool_points, region_points = seen[tool], seen[region]
             if len(tool_points) == 0 or len(region_points) == 0:
                 rows.append(np.full(3, np.nan))
                 continue
