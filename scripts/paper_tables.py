@@ -1,5 +1,5 @@
-"""The paper's Tables 1, 2 and 4 and its timeout ablation, psl-ms's numbers beside the paper's,
-regenerated from the committed results (`results/`, layout in results/README.md).
+"""The paper's Tables 1, 2 and 4, its Meta-World table, its single-stage tasks and its timeout
+ablation, psl-ms's numbers beside the paper's, regenerated from the committed results (`results/`, layout in results/README.md).
 
     python scripts/paper_tables.py                       # results/TABLES.md + results/plots/*.png
     python scripts/paper_tables.py collect RUN_DIR       # a training run's eval.csv + metadata
@@ -10,8 +10,9 @@ its episode budget against the paper's PSL, and E2E against PSL at equal env ste
 
 Default mode ends with one JSON line: psl-ms cells filled, not run and not implemented, and
 the goals' counts. The paper's numbers are transcribed from
-/work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4 and §4.2's termination-condition
-ablation) as the paper prints them. A psl-ms cell is the final eval success (mean ± std over
+/work/shared/paper/plan-seq-learn.tex (Tables 1, 2, 4, the Meta-World table, §4.2's
+termination-condition ablation) as the paper prints them; its single-stage results are curves,
+so only their caption's asymptote is. A psl-ms cell is the final eval success (mean ± std over
 seeds, at the last episode every seed reached), the episode it was
 reached at, the observations (`state` is privileged simulator state, `local` the part of it near
 the hand; the paper's runs are from pixels) and, where the seed-mean curve reached 0.8, the
@@ -65,6 +66,10 @@ TASK_OF = {
     "K-MS-3": "KitchenMS3", "K-MS-5": "KitchenMS5", "K-MS-7": "KitchenMS7",
     "K-MS-10": "KitchenMS10",
     "MW-BinPick": "MWBinPicking", "MW-Assembly": "MWAssembly", "MW-Hammer": "MWHammer",
+    "RS-Lift": "Lift", "RS-Door": "Door", "K-Microwave": "KitchenMicrowave",
+    "K-Slide": "KitchenSlide", "K-Light": "KitchenLight", "K-Burner": "KitchenBurner",
+    "K-Kettle": "KitchenKettle", "MW-Disassemble": "MWDisassemble", "OS-Lift": "ObstructedLift",
+    "OS-Push": "ObstructedPush", "OS-Assembly": "ObstructedAssembly",
 }
 
 # Names `env=` accepts for the built Robosuite tasks (tasks/*: `paper_name`, `aliases`), so that
@@ -105,6 +110,12 @@ TABLE_MW = {  # tex: table:metaworld two stage results (mean ± std)
     "TAMP": ("1.0 ± 0.0", "1.0 ± 0.0", "0.0 ± 0.0"),
     "SayCan": ("1.0 ± 0.0", "0.5 ± .08", "1.0 ± 0.0"),
     "PSL": ("1.0 ± 0.0",) * 3,
+}
+SINGLE_COLS = ("RS-Lift", "RS-Door", "K-Microwave", "K-Slide", "K-Light", "K-Burner",
+               "K-Kettle", "MW-Disassemble", "OS-Lift", "OS-Push", "OS-Assembly")
+SINGLE = {  # tex: fig:single stage results, curves only; its caption gives PSL's asymptote
+    "E2E": ("curve only",) * len(SINGLE_COLS),
+    "PSL": ("1.0 (asymptote)",) * len(SINGLE_COLS),
 }
 SIGMAS = (0.0, 0.01, 0.025, 0.1, 0.5)
 TABLE4 = {  # tex: table:pose_sigma_abl, on RS-Can
@@ -434,6 +445,11 @@ def write_tables(groups: dict[tuple[str, str], Group], skipped: list[str], root:
         "Meta-World two-stage", "the appendix's Meta-World two-stage table, success rate "
         "mean ± std", list(TABLE_MW_COLS), TABLE_MW,
         lambda row, i: t.cell(row, TASK_OF[TABLE_MW_COLS[i]]))
+    body += t.table(
+        "Single-stage tasks", "the single-stage results figure (success against trials, "
+        "curves only); its caption: PSL reaches \"an asymptotic success rate of 100% on all "
+        "11 tasks\"", list(SINGLE_COLS), SINGLE,
+        lambda row, i: t.cell(row, TASK_OF[SINGLE_COLS[i]]))
     body += t.table(
         "Table 4: noisy pose ablation on RS-Can", "Table 4 (noisy pose ablation), N(0, σ) added "
         "to each pose estimate", [f"σ={s:g}" for s in SIGMAS], TABLE4,

@@ -89,6 +89,10 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
     assert "from privileged simulator state" not in t2  # nothing from state in this table
     assert row(t2, "**RAPS** (paper)")[3] == ".89 / 0.1"
 
+    single = section(text, "Single-stage tasks")
+    assert row(single, "**PSL** (paper)") == ["1.0 (asymptote)"] * len(pt.SINGLE_COLS)
+    assert row(single, "**PSL** (psl-ms)") == ["not run"] * len(pt.SINGLE_COLS)
+
     t4 = section(text, "Table 4")
     assert row(t4, "**PSL** (psl-ms)")[0].startswith("0.95 ± 0.05")  # σ=0 is the plain run
     assert row(t4, "**PSL** (psl-ms)")[1:] == ["not run"] * 4
@@ -111,7 +115,7 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
     assert summary["cells_filled"] == 7
     # RAPS and TAMP rows of Tables 1 and 2 and the Meta-World table.
     assert summary["cells_not_implemented"] == 2 * 6 + 2 * 7 + 2 * 3
-    total = 3 * 6 + 3 * 7 + 3 * 3 + 2 * 5 + 1 * 2
+    total = 3 * 6 + 3 * 7 + 3 * 3 + 2 * 11 + 2 * 5 + 1 * 2
     assert summary["cells_filled"] + summary["cells_not_run"] == total
 
 
