@@ -1,5 +1,6 @@
 """The paper's Tables 1, 2 and 4, its Meta-World table, its single-stage tasks and its timeout
-ablation, psl-ms's numbers beside the paper's, regenerated from the committed results (`results/`, layout in results/README.md).
+ablation, psl-ms's numbers beside the paper's, regenerated from the committed results
+(`results/`, layout in results/README.md).
 
     python scripts/paper_tables.py                       # results/TABLES.md + results/plots/*.png
     python scripts/paper_tables.py collect RUN_DIR       # a training run's eval.csv + metadata

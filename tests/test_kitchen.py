@@ -269,6 +269,44 @@ def test_a_burner_turn_fits_in_one_stage():
         psl.close()
 
 
+def test_a_microwave_opening_fits_in_one_stage():
+    """The first stage of K-MS-5, -7 and -10. From the Seq's top-down stage start (teleport,
+    sim estimates), a scripted hand on the policy's actions opens the door past its goal's
+    tolerance within 25 steps. The hand goes down open until the microwave's top stops it, at
+    the bar's upper end, then closes there and pulls along the door's arc about the hinge."""
+    import math
+
+    from psl_ms.env import PSLEnv
+
+    psl = PSLEnv("KitchenMicrowave", obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    hinge = torch.tensor(task.microwave_hinge[:2])
+    try:
+        for seed in (0, 1):
+            psl.reset(seed=seed)
+            closing, met, steps, last_z = 0, False, 0, math.inf
+            while not met and steps < 25:
+                a = torch.zeros(psl.action_space.shape)
+                tcp, bar = task.agent.tcp_pose.p[0], task.microwave_handle.pose.p[0]
+                lowering = closing == 0 and float(tcp[2] - bar[2]) > 0.01
+                if lowering and last_z - float(tcp[2]) > 0.003:  # open, down onto the bar
+                    a[..., :3] = ((bar - tcp) / 0.1).clamp(-1, 1)
+                    a[..., 6] = 1.0
+                elif closing < 3:
+                    closing, a[..., 6] = closing + 1, -1.0
+                else:  # clockwise about the hinge seen from above: the door opens to -0.75
+                    r = bar[:2] - hinge
+                    a[..., :2] = torch.stack([r[1], -r[0]]) / torch.linalg.norm(r)
+                    a[..., 6] = -1.0
+                last_z = float(tcp[2])
+                _, _, _, _, info = psl.step(a)
+                met, steps = bool(info["condition_met"][0]), steps + 1
+            assert met, (seed, float(task.microwave_joint.qpos[0]))
+            assert int(info["stage"][0]) == 0 and steps < 20
+    finally:
+        psl.close()
+
+
 def test_psl_env_runs_ms10s_ten_stages_in_order():
     """PSLEnv (teleport sequencing, sim conditions) with scripted actions: the robot holds
     still while each stage's element is driven to its goal; each condition fires in its
