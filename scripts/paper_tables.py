@@ -126,6 +126,7 @@ TABLE4 = {  # tex: table:pose_sigma_abl, on RS-Can
 TIMEOUT = {"PSL": ("1.00", "0.69")}  # tex §4.2: RS-Can after 10K episodes, no std given
 METHOD_OF_ROW = {"E2E": "e2e", "PSL": "psl", "SayCan": "saycan"}
 """Rows psl-ms implements; RAPS and TAMP are shown with the paper's figures only."""
+SINGLE_TASKS = {TASK_OF[c] for c in SINGLE_COLS}
 PAPER_PSL = {TASK_OF[c]: v for c, v in zip(TABLE1_COLS, TABLE1["PSL"], strict=True)}
 PAPER_PSL.update({TASK_OF[c]: v for c, v in zip(TABLE2_COLS, TABLE2["PSL"], strict=True)})
 
@@ -617,6 +618,9 @@ def plot(task: str, groups: list[Group], out: Path) -> None:
     if task in PAPER_PSL:
         ax.hlines(paper_mean(PAPER_PSL[task]), 0, right, linestyles=":", colors="k",
                   label="paper PSL at 10K ep (pixels)")
+    elif task in SINGLE_TASKS:
+        ax.hlines(1.0, 0, right, linestyles=":", colors="k",
+                  label="paper PSL's asymptote (pixels)")
     ax.set_xlabel("training episodes")
     ax.set_ylabel("eval success rate")
     ax.set_ylim(-0.02, 1.02)
