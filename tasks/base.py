@@ -81,6 +81,9 @@ class PSLTaskEnv(BaseEnv):
     """Labels a stage reaches other than top-down, with the horizontal world direction the TCP
     then points along (a wall cabinet's handle, beyond a top-down reach, from the front): the
     TCP stops `grasp_offset` short of the part, fingers closing horizontally."""
+    closes_vertically: ClassVar[tuple[str, ...]] = ()
+    """Labels of `approach` whose fingers close downwards, across a horizontal bar (the Door's
+    lever), not across a vertical one."""
     grasp_part: ClassVar[str] = "centre"
     """Where a grasp closes: `centre` (over the object) or `handle` (the narrow end of its
     points; see `grasp_site` for the privileged one)."""

@@ -122,6 +122,51 @@ def test_door_latch_holds_until_the_handle_turns(make_env):
     assert pull(1.2) > task.open_threshold
 
 
+def test_a_door_opening_fits_in_one_stage():
+    """RS-Door's one stage. From the Seq's stage start (teleport, sim estimates: in front of
+    the lever, fingers over and under it), a scripted hand on the policy's actions opens the
+    door within 25 steps: in to the lever's grasp point, close, swing the grasp round the
+    lever's pivot with the wrist rolling along until the latch is free, then pull round the
+    hinge."""
+    from mani_skill.utils.geometry.rotation_conversions import quaternion_to_matrix
+
+    from psl_ms.env import PSLEnv
+
+    psl = PSLEnv("Door", obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    try:
+        for seed in (0, 1):
+            psl.reset(seed=seed)
+            rot = quaternion_to_matrix(task.agent.tcp_pose.q)[0]
+            assert float(rot[2, 1]) < -0.99 and abs(float(rot[2, 2])) < 0.01  # closing down
+            normal = quaternion_to_matrix(task.frame_link.pose.q)[0][:, 1]
+            phase, count, steps, success = "in", 0, 0, False
+            while not success and steps < 25:
+                a = torch.zeros(psl.action_space.shape)
+                a[..., 6] = -1.0
+                tcp, grasp = task.agent.tcp_pose.p[0], task.handle_grasp_position()[0]
+                if phase == "in" and float(torch.linalg.norm(grasp - tcp)) > 0.01 and count < 4:
+                    a[..., :3], a[..., 6] = ((grasp - tcp) / 0.1).clamp(-1, 1), 1.0
+                    count += 1
+                elif phase in ("in", "close") and count < 7:
+                    phase, count = "close", max(count, 4) + 1
+                elif abs(float(task.handle_qpos[0])) < 0.9 and count < 19:  # turn the lever
+                    phase, count = "turn", count + 1
+                    arm = tcp - task.handle_link.pose.p[0]
+                    a[..., :3] = torch.linalg.cross(-normal, arm) / 0.11
+                    a[..., 3:6] = -normal
+                else:  # round the hinge, towards the handle side
+                    r = (tcp - task.hinge_axis_point()[0])[:2]
+                    t = torch.stack([-r[1], r[0]]) / torch.linalg.norm(r)
+                    a[..., :2] = 0.5 * (t if float(t @ normal[:2]) > 0 else -t)
+                _, _, _, _, info = psl.step(a)
+                success, steps = bool(info["success"][0]), steps + 1
+            assert success, (seed, float(task.handle_qpos[0]), float(task.hinge_qpos[0]))
+            assert steps < 22, steps
+    finally:
+        psl.close()
+
+
 @pytest.mark.parametrize("env_id", ["Door-v1", "PickPlaceCan-v1"])
 def test_oracle_solves(make_env, env_id):
     env = make_env(env_id, control_mode="pd_ee_pose", max_episode_steps=2000)

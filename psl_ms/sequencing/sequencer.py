@@ -12,7 +12,8 @@ Targets follow the official code: a top-down TCP over the estimate with the fing
 across the object's principal axis (yaw + π/2), raised by a per-task offset for grasps and by
 `place_offset` for places, where a held object comes square to the robot's axes as at the
 official code's reset orientation. A part the task approaches horizontally
-(`PSLTaskEnv.approach`) gets a TCP pointing that way, the offset short of it. A push with a
+(`PSLTaskEnv.approach`) gets a TCP pointing that way, the offset short of it, the fingers
+closing across a vertical bar or, for `closes_vertically`, a horizontal one. A push with a
 held tool (a hammer to a nail) starts with the tool's leading part just behind the region, as a
 place brings the held object, not the TCP, to its target.
 """
@@ -260,7 +261,8 @@ class Sequencer:
             a = a / a.norm()
             p -= self.offset(condition) * a
             yaw = torch.atan2(a[1], a[0]).expand(len(p))
-            return [Pose.create_from_pq(p, horizontal_quaternion(yaw))] * len(turns), est
+            q = horizontal_quaternion(yaw, vertical=label in self.task.closes_vertically)
+            return [Pose.create_from_pq(p, q)] * len(turns), est
         p[:, 2] += self.offset(condition)
         closing = self._nearest_closing(est.yaw + math.pi / 2)
         if held is not None:  # a tool in the hand (a hammer to a nail) arrives as it is held,

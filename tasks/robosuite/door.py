@@ -60,11 +60,20 @@ class DoorEnv(PSLTaskEnv):
     reference_plan = (("door handle", "grasp"),)
     labels = ("door handle", "door")
     paper_reply = "[(“door handle”, “grasp”)]"
-    grasp_offset = 0.1
 
     root_xy_range: ClassVar[tuple[tuple[float, float], tuple[float, float]]] = (
         (-0.2 + 0.07 + ROBOSUITE_DX, -0.35 - 0.01), (-0.2 + 0.09 + ROBOSUITE_DX, -0.35 + 0.01))
     yaw_range: ClassVar[tuple[float, float]] = (-0.25, 0.0)
+
+    grasp_offset = 0.1
+    grasp_part = "handle"
+    approach = {"door handle": (math.sin(-0.125), -math.cos(-0.125), 0.0)}
+    closes_vertically = ("door handle",)
+    """The Seq reaches the lever from the front, into the door along its normal at the middle
+    of the yaw range, 10 cm short of the lever's grasp point, the fingers closing over and
+    under it, as the oracle grasps it. Top-down it cannot be held: the hand is 20 cm across
+    its closing axis and the lever stands 8 cm off the panel, so a hand closing across the
+    lever meets the panel, and one closing along it spans the lever's length."""
     root_to_frame: ClassVar[float] = 0.08  # robosuite's frame body sits 8 cm from its root
     post_u: ClassVar[float] = 0.255
     post_radius: ClassVar[float] = 0.03
@@ -178,6 +187,9 @@ class DoorEnv(PSLTaskEnv):
         """World point on the lever where a grasp closes (robosuite's handle site, moved in)."""
         offset = Pose.create_from_pq(torch.tensor([self.lever_grasp], device=self.device))
         return (self.handle_link.pose * offset).p
+
+    def grasp_site(self, label: str) -> torch.Tensor | None:
+        return self.handle_grasp_position() if label == "door handle" else None
 
     def hinge_axis_point(self) -> torch.Tensor:
         """A world point on the hinge axis (the axis is the frame's z)."""

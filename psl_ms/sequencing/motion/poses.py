@@ -28,12 +28,17 @@ def top_down_quaternion(closing_yaw):
     return np.stack([zero, np.cos(half), np.sin(half), zero], -1)
 
 
-def horizontal_quaternion(approach_yaw: torch.Tensor) -> torch.Tensor:
+def horizontal_quaternion(approach_yaw: torch.Tensor, vertical: bool = False) -> torch.Tensor:
     """wxyz TCP orientations (..., 4) pointing horizontally along `approach_yaw` (TCP z =
     (cos a, sin a, 0)) with the fingers closing horizontally across it (TCP y = (−sin a, cos a,
-    0)): Rz(a)·Ry(π/2), the oracles' front grasp of a vertical bar."""
+    0)): Rz(a)·Ry(π/2), the oracles' front grasp of a vertical bar. `vertical`: the fingers
+    close downwards instead (TCP y = world −z), a quarter turn about the TCP's z: the front
+    grasp of a horizontal bar (the Door's lever)."""
     half = approach_yaw / 2
     c, s = torch.cos(half) * math.sqrt(0.5), torch.sin(half) * math.sqrt(0.5)
+    if vertical:  # Rz(a)·Ry(π/2)·Rz(−π/2)
+        c, s = c * math.sqrt(0.5), s * math.sqrt(0.5)
+        return torch.stack([c + s, -c - s, c - s, s - c], -1)
     return torch.stack([c, -s, c, s], -1)
 
 
