@@ -1,6 +1,7 @@
 """The Meta-World and Obstructed suites' first tasks (MWBinPicking, ObstructedLift): the success
 checks on placed poses, the cameras, and that ObstructedLift's walls make motion planning
-matter. ManiSkill's conventions for every registered task are in tests/test_tasks.py."""
+matter; and that the lifts of OS-Lift and MW-Disassemble fit in a PSL stage. ManiSkill's
+conventions for every registered task are in tests/test_tasks.py."""
 
 import numpy as np
 import pytest
@@ -156,3 +157,37 @@ def test_obstructed_lift_planned_move_clears_walls_a_straight_one_does_not():
         checker.exact_margin = margin
     result = execute_path(psl.task_env, line, allowed=list(task.vocabulary["red can"]))
     assert sum(n for name, n in result.contacts.items() if name.endswith("wooden_bin")) > 0
+
+
+@pytest.mark.parametrize("env, grasp_point", [
+    ("ObstructedLift", lambda task: task.can.pose.p[0]),
+    ("MWDisassemble", lambda task: task.handle_position()[0]),
+])
+def test_a_straight_lift_fits_in_one_stage(env, grasp_point):
+    """OS-Lift's can must clear 25 cm walls, MW-Disassemble's ring its peg: from the Seq's
+    top-down stage start (teleport, sim estimates), a scripted hand on the policy's actions
+    (down to the grasp point, close, straight up at the full action) succeeds within 16 of the
+    stage's 25 steps, so a policy that fails there fails to learn the lift, not for want of
+    steps."""
+    from psl_ms.env import PSLEnv
+
+    psl = PSLEnv(env, obs="state", sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    try:
+        for seed in (0, 1):
+            psl.reset(seed=seed)
+            closing, success, steps = 0, False, 0
+            while not success and steps < 25:
+                a = torch.zeros(psl.action_space.shape)
+                to_grasp = grasp_point(task) - task.agent.tcp_pose.p[0]
+                if closing == 0 and float(to_grasp.norm()) > 0.01:  # open, down to the grasp
+                    a[..., :3], a[..., 6] = (to_grasp / 0.1).clamp(-1, 1), 1.0
+                elif closing < 3:
+                    closing, a[..., 6] = closing + 1, -1.0
+                else:
+                    a[..., 2], a[..., 6] = 1.0, -1.0
+                _, _, _, _, info = psl.step(a)
+                success, steps = bool(info["success"][0]), steps + 1
+            assert success and steps <= 16, (env, seed, steps)
+    finally:
+        psl.close()
