@@ -168,7 +168,8 @@ def test_a_straight_lift_fits_in_one_stage(env, grasp_point):
     top-down stage start (teleport, sim estimates), a scripted hand on the policy's actions
     (down to the grasp point, close, straight up at the full action) succeeds within 16 of the
     stage's 25 steps, so a policy that fails there fails to learn the lift, not for want of
-    steps."""
+    steps; and every step of the lift pays more than the one before (OS-Lift's MoPA lift term
+    paid 0.35 to 0.36 over the first 14 cm, as much as holding the can still)."""
     from psl_ms.env import PSLEnv
 
     psl = PSLEnv(env, obs="state", sim_backend="physx_cpu", stage_horizon=25)
@@ -176,18 +177,22 @@ def test_a_straight_lift_fits_in_one_stage(env, grasp_point):
     try:
         for seed in (0, 1):
             psl.reset(seed=seed)
-            closing, success, steps = 0, False, 0
+            closing, success, steps, lift_rewards = 0, False, 0, []
             while not success and steps < 25:
-                a = torch.zeros(psl.action_space.shape)
+                a, lifting = torch.zeros(psl.action_space.shape), False
                 to_grasp = grasp_point(task) - task.agent.tcp_pose.p[0]
                 if closing == 0 and float(to_grasp.norm()) > 0.01:  # open, down to the grasp
                     a[..., :3], a[..., 6] = (to_grasp / 0.1).clamp(-1, 1), 1.0
                 elif closing < 3:
                     closing, a[..., 6] = closing + 1, -1.0
                 else:
-                    a[..., 2], a[..., 6] = 1.0, -1.0
-                _, _, _, _, info = psl.step(a)
+                    a[..., 2], a[..., 6], lifting = 1.0, -1.0, True
+                _, reward, _, _, info = psl.step(a)
                 success, steps = bool(info["success"][0]), steps + 1
+                if lifting:
+                    lift_rewards.append(float(reward[0]))
             assert success and steps <= 16, (env, seed, steps)
+            gains = [b - a for a, b in zip(lift_rewards, lift_rewards[1:], strict=False)]
+            assert min(gains) > 0.03, (env, seed, lift_rewards)
     finally:
         psl.close()

@@ -146,13 +146,17 @@ class ObstructedLiftEnv(PSLTaskEnv):
         }
 
     def compute_dense_reward(self, obs, action, info):
-        """MoPA's (robosuite's staged Lift): reach ≤ 0.1, grasp 0.35, lift 0.35–0.5 towards the
-        success height, success 1."""
+        """MoPA's stages (reach ≤ 0.1, grasp 0.35, success 1) with a lift that pays along the
+        whole lift: 0.35–0.9 in proportion to the can's height towards the walls' top, as
+        MW-Disassemble's lift off its peg does. MoPA's lift, 0.35 + 0.15 (1 − tanh 15 d) of the
+        distance d to go, is flat until the last ~10 cm of the 25 cm lift (0.36 at 14 cm up);
+        MoPA's agent learned past that on a success bonus of 150 (its `success_reward`), which a
+        normalized reward lacks."""
         p = self.can.pose.p
         reach = (1 - torch.tanh(10 * torch.linalg.norm(self.agent.tcp_pose.p - p, dim=-1))) * 0.1
         grasped = info["red_can_grasped"].float()
-        lift_d = (self.wall_top + self.can_half_height - p[:, 2]).clamp(min=0)
-        lift = grasped * (0.35 + (1 - torch.tanh(15 * lift_d)) * 0.15)
+        raised = (info["can_height"] / self.wall_height).clamp(0, 1)
+        lift = grasped * (0.35 + raised * 0.55)
         staged = torch.stack([reach, grasped * 0.35, lift]).max(dim=0).values
         return torch.where(info["success"], torch.ones_like(staged), staged)
 
