@@ -161,6 +161,41 @@ def test_elements_count_once_done_and_close_needs_open(make_env):
     assert torch.allclose(r, torch.ones(1))
 
 
+def test_a_joint_turned_through_its_goal_band_within_one_step_is_done(make_env):
+    """A hand at full speed turned the burner's knob from -0.47 to -1.25 rad in one control
+    step, past the whole band of -0.92 ± 0.3, then to its stop: done, as the knob passed its
+    goal on the way. A step short of the band is not done, nor is a step that ends an episode
+    before the reset (the reset's jump is no turn), nor a closing the same step opened."""
+    env = make_env("KitchenBurner-v1")
+    task = env.unwrapped
+    knob = task.knob_joints["top left"]
+
+    def step_from(start: float, end: float) -> bool:
+        set_joint(knob, start)
+        task._before_control_step()  # what env.step runs before its physics steps
+        set_joint(knob, end)
+        return bool(task.evaluate()["success"][0])
+
+    env.reset(seed=0)
+    assert not step_from(-0.1, -0.55)
+    assert not task.element_done_now("top left burner").any()
+    assert step_from(-0.47, -1.25) and not task.element_done_now("top left burner").any()
+    set_joint(knob, -1.57)
+    assert task.evaluate()["success"].all()  # done stays done at the stop
+    env.reset(seed=0)
+    set_joint(knob, -1.57)  # the last step started at -0.47; this episode has taken none
+    assert not task.evaluate()["success"].any()
+
+    env = make_env("KitchenMS10-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    set_joint(task.microwave_joint, -0.2)
+    task._before_control_step()
+    set_joint(task.microwave_joint, -0.8)
+    info = task.evaluate()
+    assert info["microwave_done"].all() and not info["close_microwave_done"].any()
+
+
 def test_sim_conditions_say_what_the_done_tests_say(make_env):
     """Each element's stage condition, with its task's `stage_params`, from the closed start."""
     env = make_env("KitchenMS10-v1")

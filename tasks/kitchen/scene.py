@@ -113,7 +113,10 @@ class KitchenEnv(PSLTaskEnv):
     """The shared kitchen (see the module docstring); a task names its `elements`, in order.
 
     Success: every element of the task done, each counted once done (D4RL removes a done
-    element from the to-do list), `close microwave` only after `microwave`. Sparse reward:
+    element from the to-do list), `close microwave` only after `microwave`. A joint counts as
+    done where it passed within its tolerance during a control step, not only where a step
+    ends: at the hand's full speed a knob turns further in one step than its goal band is
+    wide, and a turn through the band to the knob's stop was then never done. Sparse reward:
     the number of elements done (D4RL's); dense: that count plus the next undone element's
     reach and joint progress, over the number of elements (in [0, 1])."""
 
@@ -599,6 +602,13 @@ class KitchenEnv(PSLTaskEnv):
         self.kettle.set_linear_velocity(torch.zeros((b, 3)))
         self.kettle.set_angular_velocity(torch.zeros((b, 3)))
         self._reset_episode_buffer("completed", env_idx, len(self.elements), dtype=torch.bool)
+        for start in getattr(self, "step_start", {}).values():
+            start[env_idx] = float("nan")  # the last episode's: no step taken in this one yet
+
+    def _before_control_step(self):
+        """Each joint element's state as a control step begins (`element_passed`)."""
+        self.step_start = {name: self.joint_state(name).clone()
+                           for name in self.elements if name != "kettle"}
 
     # ---------------------------------------------------------------- privileged
     def joint_state(self, name: str) -> torch.Tensor:
@@ -640,6 +650,20 @@ class KitchenEnv(PSLTaskEnv):
             done = done & resting & ~self.agent.is_grasping(self.kettle)
         return done
 
+    def element_passed(self, name: str) -> torch.Tensor:
+        """Whether joint element `name` came within its tolerance of the goal during the last
+        control step (B,): the nearest point to the goal on the straight line from its state
+        at the step's start to its state now, as a joint pushed one way moves. False before a
+        first step, and for the kettle, which D4RL tests at rest."""
+        start = getattr(self, "step_start", {}).get(name)
+        if start is None:
+            return torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        now, goal = self.joint_state(name), self.goal_state(name)
+        move = now - start
+        t = ((goal - start) * move).sum(-1) / (move * move).sum(-1).clamp(min=1e-12)
+        nearest = start + t.clamp(0, 1)[:, None] * move
+        return torch.linalg.norm(nearest - goal, dim=-1) < ELEMENTS[name].tolerance
+
     def element_site(self, name: str) -> torch.Tensor:
         """Where the robot acts on the element (B, 3): the handle, knob or kettle back."""
         if name == "kettle":
@@ -658,7 +682,9 @@ class KitchenEnv(PSLTaskEnv):
         for k, name in enumerate(self.elements):
             e = ELEMENTS[name]
             now = self.element_done_now(name)
-            if e.requires is not None:
+            if e.requires is None:
+                now = now | self.element_passed(name)
+            else:  # at this instant: the step that opens the microwave passes its closed band
                 now = now & self.completed[:, self.elements.index(e.requires)]
             self.completed[:, k] |= now
             out[f"{name.replace(' ', '_')}_done"] = self.completed[:, k].clone()
