@@ -127,7 +127,8 @@ def test_a_door_opening_fits_in_one_stage():
     the lever, fingers over and under it), a scripted hand on the policy's actions opens the
     door within 25 steps: in to the lever's grasp point, close, swing the grasp round the
     lever's pivot with the wrist rolling along until the latch is free, then pull round the
-    hinge."""
+    hinge; every step of the pull pays more than the one before (robosuite's reward pays
+    nothing for the door's swing)."""
     from mani_skill.utils.geometry.rotation_conversions import quaternion_to_matrix
 
     from psl_ms.env import PSLEnv
@@ -140,7 +141,7 @@ def test_a_door_opening_fits_in_one_stage():
             rot = quaternion_to_matrix(task.agent.tcp_pose.q)[0]
             assert float(rot[2, 1]) < -0.99 and abs(float(rot[2, 2])) < 0.01  # closing down
             normal = quaternion_to_matrix(task.frame_link.pose.q)[0][:, 1]
-            phase, count, steps, success = "in", 0, 0, False
+            phase, count, steps, success, pull_rewards = "in", 0, 0, False, []
             while not success and steps < 25:
                 a = torch.zeros(psl.action_space.shape)
                 a[..., 6] = -1.0
@@ -156,13 +157,18 @@ def test_a_door_opening_fits_in_one_stage():
                     a[..., :3] = torch.linalg.cross(-normal, arm) / 0.11
                     a[..., 3:6] = -normal
                 else:  # round the hinge, towards the handle side
+                    phase = "pull"
                     r = (tcp - task.hinge_axis_point()[0])[:2]
                     t = torch.stack([-r[1], r[0]]) / torch.linalg.norm(r)
                     a[..., :2] = 0.5 * (t if float(t @ normal[:2]) > 0 else -t)
-                _, _, _, _, info = psl.step(a)
+                _, reward, _, _, info = psl.step(a)
                 success, steps = bool(info["success"][0]), steps + 1
+                if phase == "pull":
+                    pull_rewards.append(float(reward[0]))
             assert success, (seed, float(task.handle_qpos[0]), float(task.hinge_qpos[0]))
             assert steps < 22, steps
+            gains = [b - a for a, b in zip(pull_rewards, pull_rewards[1:], strict=False)]
+            assert min(gains) > 0.03, (seed, pull_rewards)
     finally:
         psl.close()
 

@@ -212,11 +212,15 @@ class DoorEnv(PSLTaskEnv):
         }
 
     def compute_dense_reward(self, obs, action, info):
-        """robosuite's: 1 when open, else reach 0.25 (1 - tanh 10d) + 0.25 |handle| / (π/2),
-        d measured to the lever's grasp point."""
+        """robosuite's, 1 when open, else reach 0.25 (1 - tanh 10d) + 0.25 |handle| / (π/2),
+        d measured to the lever's grasp point; plus 0.4 in proportion to the door's swing
+        towards success's 0.3 rad. robosuite's pays nothing between a free latch and an open
+        door: a learner that turned the lever to its stop was paid the same for a door
+        swung 0.08 rad as for one left shut, and never pulled it open in 25 steps."""
         dist = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_grasp_position(), dim=-1)
         turned = (0.25 * info["handle_qpos"].abs() / (0.5 * np.pi)).clamp(max=0.25)
-        reward = staged_reach(dist, 0.25) + turned
+        swung = 0.4 * (info["hinge_qpos"] / self.open_threshold).clamp(0, 1)
+        reward = staged_reach(dist, 0.25) + turned + swung
         return torch.where(info["success"], torch.ones_like(reward), reward)
 
     def compute_normalized_dense_reward(self, obs, action, info):
