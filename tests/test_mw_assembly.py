@@ -7,6 +7,7 @@ import math
 
 import pytest
 import torch
+from mani_skill.utils.geometry.rotation_conversions import quaternion_multiply
 from mani_skill.utils.structs.pose import Pose
 
 from psl_ms.sequencing.conditions import Stage, StageConditions, TruthSnapshot
@@ -189,3 +190,24 @@ def test_disassemble_starts_on_the_peg_and_needs_a_grasp_and_the_ring_clear(make
     checker = StageConditions({"source": "sim"})
     stage = Stage("green wrench", params=task.condition_params().get("grasp", {}))
     assert checker.met("grasp", TruthSnapshot.capture(env), start, stage)
+
+
+def test_disassemble_pays_a_tipped_wrench_less_than_a_level_one(make_env):
+    """The raise is scaled by Meta-World's `_reward_quat`: 1 for the wrench as placed, 1 -
+    2 sin(θ/4) / 0.4 turned by θ about any axis (either sign of its quaternion), so a ring
+    tipped 2 cm up the peg is not paid as a ring lifted 2 cm."""
+    env = make_env("MWDisassemble-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    assert torch.allclose(task.lying_as_placed(), torch.ones(1))
+    level = task.wrench.pose
+    for axis in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)):
+        turn = torch.tensor([[math.cos(0.15), *(math.sin(0.15) * a for a in axis)]])
+        for sign in (1.0, -1.0):
+            task.wrench.set_pose(Pose.create_from_pq(level.p, sign * quaternion_multiply(
+                turn, level.q)))
+            expected = 1 - 2 * math.sin(0.3 / 4) / 0.4
+            assert abs(float(task.lying_as_placed()[0]) - expected) < 1e-4, (axis, sign)
+    task.wrench.set_pose(Pose.create_from_pq(level.p, quaternion_multiply(
+        torch.tensor([[math.cos(0.5), math.sin(0.5), 0.0, 0.0]]), level.q)))
+    assert float(task.lying_as_placed()[0]) == 0.0  # 1 rad: past Meta-World's 0.4

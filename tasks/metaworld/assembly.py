@@ -323,14 +323,26 @@ class MWDisassembleEnv(WrenchAndPegEnv):
 
     def compute_dense_reward(self, obs, action, info):
         """Meta-World's shape, staged: reach the handle ≤ 0.1, grasp 0.35, the ring raised
-        towards the peg's top 0.35–0.9, success 1."""
+        towards the peg's top 0.35–0.9, success 1, the raise scaled by Meta-World's
+        `_reward_quat` (`lying_as_placed`). Without it a learner holding the handle's end
+        pressed down and rolled the wrist, tipping the ring 2 cm up its peg, and was paid for
+        the tilt as for a lift. Meta-World scales its grasp term too; here that would pay a
+        straight lift less than holding still while the hanging ring tips the wrench."""
         reach_d = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_position(), dim=-1)
         reach = (1 - torch.tanh(10 * reach_d)) * 0.1
         grasped = info["wrench_grasped"].float()
-        raised = (self.ring_bottom() / self.peg_top).clamp(0, 1)
+        raised = (self.ring_bottom() / self.peg_top).clamp(0, 1) * self.lying_as_placed()
         lift = grasped * (0.35 + raised * 0.55)
         staged = torch.stack([reach, grasped * 0.35, lift]).max(dim=0).values
         return torch.where(info["success"], torch.ones_like(staged), staged)
+
+    def lying_as_placed(self) -> torch.Tensor:
+        """Meta-World's `_reward_quat` (B,): 1 − ‖q − q₀‖ / 0.4, floored at 0, for the
+        wrench's orientation q against q₀, the one it was placed in (either sign of q)."""
+        q = self.wrench.pose.q
+        q0 = yaw_quaternions(torch.full((len(q),), self.wrench_yaw)).to(q.device)
+        error = torch.minimum((q - q0).norm(dim=-1), (q + q0).norm(dim=-1))
+        return (1 - error / 0.4).clamp(min=0)
 
 
 class WrenchOracle(Oracle):
