@@ -192,6 +192,41 @@ def test_disassemble_starts_on_the_peg_and_needs_a_grasp_and_the_ring_clear(make
     assert checker.met("grasp", TruthSnapshot.capture(env), start, stage)
 
 
+def test_a_ring_tipped_about_its_far_rim_is_not_raised(make_env):
+    """The ring's height is its lowest point: tipped 20° about the rim opposite the handle,
+    its centre rises 1.6 cm and its lowest point stays on the table; held 5 mm clear of the
+    peg's top by its centre's measure, and tipped so about its centre, it still hooks it."""
+    env = make_env("MWDisassemble-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    ring = task.ring_centre()[0].clone()
+    handle_way = task.handle_position()[0, :2] - ring[:2]
+    handle_way = handle_way / handle_way.norm()
+    assert torch.allclose(task.ring_bottom(), torch.zeros(1), atol=1e-4)
+    across = torch.tensor([handle_way[1], -handle_way[0], 0.0])  # turning about it lifts the handle
+    turn = Pose.create_from_pq(q=torch.cat([torch.tensor([math.cos(math.radians(10))]),
+                                            math.sin(math.radians(10)) * across])[None])
+
+    def tip(centre_z: float, pivot_out: float) -> None:
+        """Lay the wrench level at `centre_z`, then tip it 20° about the horizontal line
+        across the handle `pivot_out` from the ring's centre, away from the handle."""
+        pivot = torch.cat([ring[:2] - pivot_out * handle_way, torch.tensor([centre_z])])
+        put_wrench(task, [*ring[:2].tolist(), centre_z])
+        about = Pose.create_from_pq(pivot[None]) * turn * Pose.create_from_pq(-pivot[None])
+        task.wrench.set_pose(about * task.wrench.pose)
+
+    tip(task.rest_z, pivot_out=task.ring_radius)
+    assert task.handle_position()[0, 2] > ring[2] + 0.03
+    rise = float(task.ring_centre()[0, 2] - ring[2])
+    assert abs(rise - task.ring_radius * math.sin(math.radians(20))) < 1e-3
+    assert abs(float(task.ring_bottom()[0])) < 1e-3
+    held_z = task.peg_top + task.ring_tube_radius + 0.005
+    tip(held_z, pivot_out=0.0)
+    assert not bool(task.evaluate()["ring_clear_of_peg"][0])
+    put_wrench(task, [*ring[:2].tolist(), held_z])
+    assert bool(task.evaluate()["ring_clear_of_peg"][0])
+
+
 def test_disassemble_pays_a_tipped_wrench_less_than_a_level_one(make_env):
     """The raise is scaled by Meta-World's `_reward_quat`: 1 for the wrench as placed, 1 -
     2 sin(θ/4) / 0.4 turned by θ about any axis (either sign of its quaternion), so a ring

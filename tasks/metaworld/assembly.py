@@ -173,7 +173,12 @@ class WrenchAndPegEnv(PSLTaskEnv):
         return torch.linalg.norm(self.ring_centre()[:, :2] - self.peg_position()[:, :2], dim=-1)
 
     def ring_bottom(self) -> torch.Tensor:
-        return self.ring_centre()[:, 2] - self.ring_tube_radius
+        """Height (B,) of the ring's lowest point. Tipped by θ, the ring's circle dips
+        `ring_radius`·sin θ below its centre: a wrench tipped about its far rim lifts its
+        centre and not that rim, which still hooks the peg."""
+        up = self.wrench.pose.to_transformation_matrix()[:, 2, 2]  # the ring's axis, world z
+        dip = self.ring_radius * (1 - up.square()).clamp(min=0).sqrt()
+        return self.ring_centre()[:, 2] - dip - self.ring_tube_radius
 
     def compute_normalized_dense_reward(self, obs, action, info):
         return self.compute_dense_reward(obs, action, info)
@@ -287,7 +292,7 @@ class MWDisassembleEnv(WrenchAndPegEnv):
       on the table around the peg
 
     **Success Conditions:**
-    - the ring is off the peg: its bottom above the peg's top, with the wrench held.
+    - the ring is off the peg: its lowest point above the peg's top, with the wrench held.
       Meta-World asks the handle to rise 15 cm (the ring's bottom then 5.6 cm above the peg's
       top) and no grasp; ours asks for the ring clear of the peg, held (a wrench above the peg
       and not held is in flight), and no more height, as an episode ends at success
@@ -324,10 +329,12 @@ class MWDisassembleEnv(WrenchAndPegEnv):
     def compute_dense_reward(self, obs, action, info):
         """Meta-World's shape, staged: reach the handle ≤ 0.1, grasp 0.35, the ring raised
         towards the peg's top 0.35–0.9, success 1, the raise scaled by Meta-World's
-        `_reward_quat` (`lying_as_placed`). Without it a learner holding the handle's end
-        pressed down and rolled the wrist, tipping the ring 2 cm up its peg, and was paid for
-        the tilt as for a lift. Meta-World scales its grasp term too; here that would pay a
-        straight lift less than holding still while the hanging ring tips the wrench."""
+        `_reward_quat` (`lying_as_placed`), and the ring's height read at its lowest point.
+        A learner holding the handle's end pressed down and rolled the wrist, tipping the ring
+        8–22° about its far rim: its centre rose 1–2 cm, the rim on the peg did not, and the
+        raise paid for the tilt as for a lift. Meta-World scales its grasp term too; here that
+        would pay a straight lift less than holding still while the hanging ring tips the
+        wrench."""
         reach_d = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_position(), dim=-1)
         reach = (1 - torch.tanh(10 * reach_d)) * 0.1
         grasped = info["wrench_grasped"].float()
