@@ -196,6 +196,22 @@ def test_a_joint_turned_through_its_goal_band_within_one_step_is_done(make_env):
     assert info["microwave_done"].all() and not info["close_microwave_done"].any()
 
 
+def test_a_restored_state_is_not_a_turn_through_the_goal_band(make_env):
+    """ManiSkill's replay tools restore states between steps: a knob restored past its band
+    after a step that started at 0 did not pass through the band."""
+    env = make_env("KitchenBurner-v1")
+    task = env.unwrapped
+    knob = task.knob_joints["top left"]
+    env.reset(seed=0)
+    set_joint(knob, -1.5)
+    past_the_band = task.get_state_dict()
+    env.reset(seed=0)
+    env.step(torch.zeros(env.action_space.shape))
+    task.set_state_dict(past_the_band)
+    assert not task.element_passed("top left burner").any()
+    assert not task.evaluate()["success"].any()
+
+
 def test_sim_conditions_say_what_the_done_tests_say(make_env):
     """Each element's stage condition, with its task's `stage_params`, from the closed start."""
     env = make_env("KitchenMS10-v1")

@@ -602,13 +602,22 @@ class KitchenEnv(PSLTaskEnv):
         self.kettle.set_linear_velocity(torch.zeros((b, 3)))
         self.kettle.set_angular_velocity(torch.zeros((b, 3)))
         self._reset_episode_buffer("completed", env_idx, len(self.elements), dtype=torch.bool)
-        for start in getattr(self, "step_start", {}).values():
-            start[env_idx] = float("nan")  # the last episode's: no step taken in this one yet
+        self._forget_step_start(env_idx)  # the last episode's: no step taken in this one yet
+
+    def set_state_dict(self, state: dict, env_idx: torch.Tensor | None = None):
+        """A restored state is no step's end: the line from the last step's start to it is
+        no motion of the joints (`element_passed`)."""
+        super().set_state_dict(state, env_idx)
+        self._forget_step_start(slice(None) if env_idx is None else env_idx)
 
     def _before_control_step(self):
         """Each joint element's state as a control step begins (`element_passed`)."""
         self.step_start = {name: self.joint_state(name).clone()
                            for name in self.elements if name != "kettle"}
+
+    def _forget_step_start(self, env_idx: torch.Tensor | slice):
+        for start in getattr(self, "step_start", {}).values():
+            start[env_idx] = float("nan")
 
     # ---------------------------------------------------------------- privileged
     def joint_state(self, name: str) -> torch.Tensor:
