@@ -767,7 +767,7 @@ def derive_metadata(run: Path, config: dict[str, Any] | None, commit: str | None
 
 
 def collect_run(run: Path, root: Path, commit: str | None = None, variant: str | None = None,
-                machine_here: bool = False) -> Path:
+                machine_here: bool = False, tag: str | None = None) -> Path:
     import yaml
 
     config = (yaml.safe_load((run / "config.yaml").read_text())
@@ -794,6 +794,7 @@ def collect_run(run: Path, root: Path, commit: str | None = None, variant: str |
         raise SystemExit(f"{run}: cannot tell method/obs/seed/env from metadata.json or "
                          "config.yaml")
     suffix = variant_of(config) if variant is None else (f"-{variant}" if variant else "")
+    suffix += f"-{tag}" if tag else ""
     dest = root / task_of(env) / f"{method}-{obs}{suffix}" / f"seed{seed}"
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(run / "eval.csv", dest / "eval.csv")
@@ -842,6 +843,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         parser.add_argument("--commit", help="the run's commit, where its metadata has none")
         parser.add_argument("--variant", help="folder suffix instead of the one config.yaml "
                                               "implies, e.g. sigma0.1 (\"\" for none)")
+        parser.add_argument("--tag", help="a token after the suffix config.yaml implies, e.g. "
+                                          "the one naming what a superseded run ran on")
         parser.add_argument("--seed", type=int, default=0, help="SayCan: the --seed it ran with")
         parser.add_argument("--this-machine", action="store_true",
                             help="the run ran here: record this machine where metadata has none")
@@ -849,7 +852,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         if args.run.is_file():
             collect_saycan(args.run, args.results, args.seed, args.variant)
         else:
-            collect_run(args.run, args.results, args.commit, args.variant, args.this_machine)
+            collect_run(args.run, args.results, args.commit, args.variant, args.this_machine,
+                        args.tag)
         return None
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=RESULTS, help="results root")

@@ -178,6 +178,8 @@ def test_a_narrower_network_is_its_own_line_in_the_plain_cell(pt, tree, tmp_path
         "termination: conditions\nagent:\n  encoder: mlp\n  hidden_dim: 256\n")
     pt.main(["collect", str(run), "--results", str(tree)])
     assert (tree / "PickPlaceCan" / "psl-state-hidden256" / "seed1" / "eval.csv").exists()
+    pt.main(["collect", str(run), "--results", str(tmp_path / "old"), "--tag", "oldreward"])
+    assert (tmp_path / "old" / "PickPlaceCan" / "psl-state-hidden256-oldreward" / "seed1").is_dir()
 
     pt.main(["--results", str(tree)])
     t1 = section((tree / "TABLES.md").read_text(), "Table 1")
