@@ -329,12 +329,11 @@ class MWDisassembleEnv(WrenchAndPegEnv):
     def compute_dense_reward(self, obs, action, info):
         """Meta-World's shape, staged: reach the handle ≤ 0.1, grasp 0.35, the ring raised
         towards the peg's top 0.35–0.9, success 1, the raise scaled by Meta-World's
-        `_reward_quat` (`lying_as_placed`), and the ring's height read at its lowest point.
-        A learner holding the handle's end pressed down and rolled the wrist, tipping the ring
-        8–22° about its far rim: its centre rose 1–2 cm, the rim on the peg did not, and the
-        raise paid for the tilt as for a lift. Meta-World scales its grasp term too; here that
-        would pay a straight lift less than holding still while the hanging ring tips the
-        wrench."""
+        `_reward_quat` (`lying_as_placed`), with the ring's height read at its lowest point.
+        Both keep a tilt from paying as a lift: a learner that pressed the handle down and
+        rolled the wrist tipped the wrench about its far rim, raising the ring's centre and not
+        the rim still on the peg. Meta-World scales its grasp term too; here that would pay a
+        straight lift less than holding still while the hanging ring tips the wrench."""
         reach_d = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_position(), dim=-1)
         reach = (1 - torch.tanh(10 * reach_d)) * 0.1
         grasped = info["wrench_grasped"].float()
