@@ -318,11 +318,12 @@ class MWDisassembleEnv(WrenchAndPegEnv):
 
     def evaluate(self):
         grasped = self.agent.is_grasping(self.wrench)
-        clear = self.ring_bottom() > self.peg_top
+        height = self.ring_bottom()
+        clear = height > self.peg_top
         return {
             "wrench_grasped": grasped,
             "ring_clear_of_peg": clear,
-            "ring_height": self.ring_bottom(),
+            "ring_height": height,
             "success": grasped & clear,
         }
 
@@ -337,7 +338,7 @@ class MWDisassembleEnv(WrenchAndPegEnv):
         reach_d = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_position(), dim=-1)
         reach = (1 - torch.tanh(10 * reach_d)) * 0.1
         grasped = info["wrench_grasped"].float()
-        raised = (self.ring_bottom() / self.peg_top).clamp(0, 1) * self.lying_as_placed()
+        raised = (info["ring_height"] / self.peg_top).clamp(0, 1) * self.lying_as_placed()
         lift = grasped * (0.35 + raised * 0.55)
         staged = torch.stack([reach, grasped * 0.35, lift]).max(dim=0).values
         return torch.where(info["success"], torch.ones_like(staged), staged)
