@@ -806,9 +806,10 @@ def collect_run(run: Path, root: Path, commit: str | None = None, variant: str |
     return dest
 
 
-def collect_saycan(path: Path, root: Path, seed: int, variant: str | None = None) -> Path:
+def collect_saycan(path: Path, root: Path, seed: int, variant: str | None = None,
+                   tag: str | None = None) -> Path:
     """The JSON line scripts/eval_saycan.py ends with (the last JSON line of the file); its
-    pose noise names the variant unless `variant` is given."""
+    pose noise names the variant unless `variant` is given, and `tag` follows it."""
     record = None
     for line in path.read_text().splitlines():
         line = line.strip()
@@ -823,7 +824,7 @@ def collect_saycan(path: Path, root: Path, seed: int, variant: str | None = None
         raise SystemExit(f"{path}: no eval_saycan.py JSON line")
     if variant is None and record.get("pose_noise_sigma"):
         variant = sigma_token(record["pose_noise_sigma"])
-    suffix = f"-{variant}" if variant else ""
+    suffix = (f"-{variant}" if variant else "") + (f"-{tag}" if tag else "")
     dest = root / task_of(record["env"]) / f"saycan-{record['estimates']}-{record['mode']}{suffix}"
     dest = dest / f"seed{seed}"
     dest.mkdir(parents=True, exist_ok=True)
@@ -850,7 +851,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
                             help="the run ran here: record this machine where metadata has none")
         args = parser.parse_args(argv[1:])
         if args.run.is_file():
-            collect_saycan(args.run, args.results, args.seed, args.variant)
+            collect_saycan(args.run, args.results, args.seed, args.variant, args.tag)
         else:
             collect_run(args.run, args.results, args.commit, args.variant, args.this_machine,
                         args.tag)

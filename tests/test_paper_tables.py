@@ -163,6 +163,8 @@ def test_collect_a_run_without_metadata(pt, tmp_path):
         "plan": [], "pose_noise_sigma": 0.025, "success_rate": 0.35}) + "\n")
     pt.main(["collect", str(line), "--results", str(results), "--seed", "0"])
     assert (results / "PickPlaceCan" / "saycan-vision-plan-sigma0.025" / "seed0").is_dir()
+    pt.main(["collect", str(line), "--results", str(tmp_path / "old"), "--tag", "oldseq"])
+    assert (tmp_path / "old" / "PickPlaceCan" / "saycan-vision-plan-sigma0.025-oldseq").is_dir()
     pt.main(["--results", str(results)])
     t4 = section((results / "TABLES.md").read_text(), "Table 4")
     assert row(t4, "**SayCan** (psl-ms)")[2] == "0.35 (20 ep; vision poses, plan)"  # σ=0.025
