@@ -330,6 +330,7 @@ class Workspace:
         pace = Pace()
         start, start_step = time.perf_counter(), self.step
         metrics: dict[str, float] = {}
+        updating = False
         while self.episode < cfg.train.episodes:
             action = self.agent.act(stacked.to(self.agent.device), self.step, eval_mode=False)
             obs, reward, terminated, truncated, info = self.env.step(action)
@@ -338,7 +339,12 @@ class Workspace:
             stacked = stack.step(obs)
             ret += reward.to(ret.device)
             self.step += n
-            if self.step >= self.agent.num_expl_steps and len(self.replay) >= self.batch_size:
+            # Once on, for good: the replay never holds fewer transitions again, and counting
+            # them scans the whole buffer.
+            updating = updating or (
+                self.step >= self.agent.num_expl_steps and len(self.replay) >= self.batch_size
+            )
+            if updating:
                 # One agent step per env transition, so `update_every_steps` keeps DrQ-v2's
                 # update-to-data ratio whatever num_envs is.
                 for s in range(self.step - n + 1, self.step + 1):

@@ -175,10 +175,14 @@ class PSLTaskEnv(BaseEnv):
     def is_grasped(self, label: str) -> torch.Tensor:
         return self.agent.is_grasping(self._vocabulary[label][0])
 
-    def gripper_away(self, actor: Actor) -> torch.Tensor:
-        """True where the robot has let go of `actor` and moved its TCP clear of it."""
+    def gripper_away(self, actor: Actor, grasped: torch.Tensor | None = None) -> torch.Tensor:
+        """True where the robot has let go of `actor` and moved its TCP clear of it. `grasped`:
+        `agent.is_grasping(actor)` where the caller has it already (its contact queries are the
+        costliest part of a success check)."""
+        if grasped is None:
+            grasped = self.agent.is_grasping(actor)
         far = torch.linalg.norm(self.agent.tcp_pose.p - actor.pose.p, dim=-1)
-        return ~self.agent.is_grasping(actor) & (far > self.gripper_away_distance)
+        return ~grasped & (far > self.gripper_away_distance)
 
     # ---------------------------------------------------------------- scene
     @property

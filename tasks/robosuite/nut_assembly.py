@@ -193,8 +193,9 @@ class NutAssemblyBase(PSLTaskEnv):
             delta = nut.pose.p - self.peg_position(geo.key)
             near = (delta[:, :2].abs() < self.on_peg_xy).all(dim=-1)
             low = nut.pose.p[:, 2] < self.on_peg_z
-            on_peg = near & low & self.gripper_away(nut)
-            info[f"{geo.key}_grasped"] = self.agent.is_grasping(nut)
+            grasped = self.agent.is_grasping(nut)
+            on_peg = near & low & self.gripper_away(nut, grasped)
+            info[f"{geo.key}_grasped"] = grasped
             info[f"{geo.key}_on_peg"] = on_peg
             placed.append(on_peg)
         placed = torch.stack(placed, dim=-1)

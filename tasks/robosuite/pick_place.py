@@ -289,8 +289,9 @@ class PickPlaceBase(PSLTaskEnv):
             low, high = self.compartment_bounds(item.compartment)
             inside = ((p[:, :2] > low) & (p[:, :2] < high)).all(dim=-1)
             inside &= (p[:, 2] > self.bin_z) & (p[:, 2] < self.bin_z + self.placed_height)
-            in_bin = inside & self.gripper_away(actor)
-            info[f"{item.key}_grasped"] = self.agent.is_grasping(actor)
+            grasped = self.agent.is_grasping(actor)
+            in_bin = inside & self.gripper_away(actor, grasped)
+            info[f"{item.key}_grasped"] = grasped
             info[f"{item.key}_in_bin"] = in_bin
             placed.append(in_bin)
         placed = torch.stack(placed, dim=-1)
