@@ -247,10 +247,12 @@ class MWAssemblyEnv(WrenchAndPegEnv):
         to_peg = self.ring_to_peg()
         aligned = to_peg < self.success_radius
         hooked = ring[:, 2] < self.peg_top
-        over = self.ring_bottom() > self.peg_top + self.carry_clearance
+        height = self.ring_bottom()
+        over = height > self.peg_top + self.carry_clearance
         on_peg = aligned & hooked
         return {
             "wrench_grasped": grasped,
+            "ring_height": height,
             "ring_over_peg_height": over,
             "ring_aligned": aligned,
             "ring_on_peg": on_peg,
@@ -269,7 +271,7 @@ class MWAssemblyEnv(WrenchAndPegEnv):
         reach_d = torch.linalg.norm(self.agent.tcp_pose.p - self.handle_position(), dim=-1)
         reach = (1 - torch.tanh(10 * reach_d)) * 0.1
         grasped = info["wrench_grasped"].float()
-        lift_d = (self.peg_top + self.carry_clearance - self.ring_bottom()).clamp(min=0)
+        lift_d = (self.peg_top + self.carry_clearance - info["ring_height"]).clamp(min=0)
         lift = grasped * (0.35 + (1 - torch.tanh(15 * lift_d)) * 0.15)
         xy_d = info["ring_to_peg"]
         hover = grasped * info["ring_over_peg_height"].float() * (
