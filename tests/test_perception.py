@@ -18,6 +18,7 @@ from psl_ms.sequencing.perception import (
     Scene,
     backproject,
     capture_cameras,
+    front_handle_part,
     handle_part,
     principal_axis_angle,
     statistical_outlier_mask,
@@ -221,6 +222,32 @@ def test_handle_part_finds_the_narrow_end_and_the_body():
     bar = torch.rand(500, 3, generator=gen) * torch.tensor([0.1, 0.02, 0.02])
     assert handle_part(bar, 0.0) is None  # both ends alike: no handle
     assert handle_part(points[:5], axis) is None
+
+
+@pytest.mark.parametrize("tilt", [-0.125, 0.0, 0.125])
+def test_front_handle_part_grasps_the_lever_in_from_its_free_end(tilt):
+    """A door's lever handle seen from the front: a 15 x 3 x 4 cm lever 10 cm out from the
+    door on a stem at one end, the door turned `tilt` from the approach: the grasp goes 4 cm in
+    from the lever's free end, at its middle."""
+    gen = torch.Generator().manual_seed(1)
+    lever = (torch.rand(600, 3, generator=gen) - 0.5) * torch.tensor([0.15, 0.03, 0.04])
+    lever += torch.tensor([-0.075, 0.10, 0.0])  # x along the door, y out of it toward the hand
+    stem = (torch.rand(200, 3, generator=gen) - 0.5) * torch.tensor([0.05, 0.10, 0.05])
+    stem += torch.tensor([0.0, 0.07, 0.0])
+    stem = stem[stem[:, 1] < 0.085]  # behind the lever
+    yaw = -math.pi / 2 + tilt  # the door's outward normal (its +y) along the world's +x
+    rot = torch.tensor([[math.cos(yaw), -math.sin(yaw), 0.0],
+                        [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    origin = torch.tensor([-0.05, -0.3, 0.275])
+    points = torch.cat([lever, stem]) @ rot.T + origin
+    approach = (-1.0, 0.0, 0.0)  # into the door: its -y at tilt 0
+    grasp, _, direction = front_handle_part(points, approach, inset=0.04)
+    expected = rot @ torch.tensor([-0.11, 0.10, 0.0]) + origin
+    assert torch.linalg.norm(grasp - expected) < 0.008
+    lever_dir = rot @ torch.tensor([-1.0, 0.0, 0.0])
+    lever_yaw = math.atan2(lever_dir[1], lever_dir[0])
+    assert abs(math.remainder(direction - lever_yaw, 2 * math.pi)) < 0.2
+    assert front_handle_part(lever @ rot.T + origin, approach) is None  # no stem: no lever
 
 
 def test_principal_axis_about_a_horizontal_axis():
@@ -531,3 +558,7 @@ def test_door_lever_estimate_keeps_its_sparsely_seen_end(make_env, seed):
     vocab = {label: task.segmentation_ids(label) for label in task.vocabulary}
     scene = Perceiver().observe(frames, vocab, task.robot_segmentation_ids())
     assert torch.linalg.norm(scene.estimate("door handle").position - reference) < 0.01
+    # The grasp the Seq reaches for from the front: on the lever, 4 cm in from its free end.
+    est = scene.estimate("door handle", noise=False, handle=(0.025, 0.018),
+                         approach=task.approach["door handle"])
+    assert torch.linalg.norm(est.grasp - task.handle_grasp_position()[0]) < 0.015

@@ -268,6 +268,46 @@ def handle_part(points: torch.Tensor, yaw: float, slab: float = 0.025, inset: fl
     return grasp, body, float(torch.atan2(u[1], u[0]))
 
 
+def front_handle_part(points: torch.Tensor, approach: Sequence[float], inset: float = 0.04,
+                      depth: float = 0.045, stem_gap: float = 0.06, slab: float = 0.02
+                      ) -> tuple[torch.Tensor, torch.Tensor, float] | None:
+    """(grasp point, centre, the lever's yaw) of a handle reached from the front along
+    `approach` (horizontal, into the surface it stands off): a lever across the approach on a
+    stem that runs back to that surface, as a door's lever handle.
+
+    From above, such a handle's points form an L, and `handle_part` finds no narrow end on it.
+    Seen along the approach, the lever is the points within `depth` of the front-most (its
+    thickness, and the ±2 cm a lever 15 cm long turned 0.13 rad from the approach adds), and the
+    stem is what lies more than `stem_gap` behind them. The grasp closes `inset` in from the
+    lever's free end, the end of its span away from the stem, half-way up the lever and half-way
+    through its seen depth there. None where no stem is seen."""
+    if len(points) < 10:
+        return None
+    q = torch.tensor([0.02, 0.98], dtype=points.dtype, device=points.device)
+    a = torch.as_tensor(approach, dtype=points.dtype, device=points.device)[:2]
+    a = a / a.norm()
+    side = torch.stack([-a[1], a[0]])
+    s, u = points[:, :2] @ a, points[:, :2] @ side  # depth into the surface, along the lever
+    front = torch.quantile(s, q[0])
+    lever, stem = s < front + depth, s > front + stem_gap
+    if int(lever.sum()) < 10 or int(stem.sum()) < 3:
+        return None
+    ordered = u[lever].sort().values  # its tips from the 3rd point in, as `handle_part`'s
+    u_lo, u_hi = ordered[2], ordered[-3]
+    stem_u = u[stem].median()
+    toward_free = 1.0 if u_hi - stem_u > stem_u - u_lo else -1.0
+    grasp_u = (u_hi if toward_free > 0 else u_lo) - toward_free * inset
+    near = lever & ((u - grasp_u).abs() < slab)
+    if int(near.sum()) < 3:
+        return None
+    s_lo, s_hi = torch.quantile(s[near], q)
+    z_lo, z_hi = torch.quantile(points[lever, 2], q)  # the whole lever: its ends show its sides
+    grasp = torch.cat([(s_lo + s_hi) / 2 * a + grasp_u * side, ((z_lo + z_hi) / 2).view(1)])
+    centre = (torch.quantile(points, q[0], dim=0) + torch.quantile(points, q[1], dim=0)) / 2
+    lever_dir = toward_free * side
+    return grasp, centre, float(torch.atan2(lever_dir[1], lever_dir[0]))
+
+
 def plane_basis(axis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Right-handed orthonormal (e1, e2) spanning the plane normal to `axis`; (x, y) for axis z."""
     ref = torch.tensor([1.0, 0.0, 0.0], dtype=axis.dtype, device=axis.device)
@@ -377,10 +417,12 @@ class Scene:
         return self.cloud[self.inlier & ((self.bits & drop) == 0)]
 
     def estimate(self, label: str, noise: bool = True,
-                 handle: tuple[float, float] | None = None) -> Estimate:
+                 handle: tuple[float, float] | None = None,
+                 approach: Sequence[float] | None = None) -> Estimate:
         """Position (centre or mean of the label's points), yaw (principal axis in xy) and
         confidence; with `handle` = (slab, inset), also the grasp point on a handle and the body's
-        centre as the position (`handle_part`), where one is found.
+        centre as the position (`handle_part`), where one is found; with `approach` as well, on a
+        handle reached from the front along it (`front_handle_part`, its own inset).
 
         An empty or tiny mask gives confidence 0 and a NaN position, counted in `stats`; noise of
         `pose_noise_sigma` is added to valid positions unless `noise` is False.
@@ -400,7 +442,8 @@ class Scene:
         yaw, yaw_conf = principal_axis_angle(pts)
         grasp = None
         if handle is not None:
-            part = handle_part(pts, yaw, *handle)
+            part = (handle_part(pts, yaw, *handle) if approach is None
+                    else front_handle_part(pts, approach))
             if part is None:
                 self.stats["no_handle"] += 1
             else:

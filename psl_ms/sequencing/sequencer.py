@@ -169,9 +169,13 @@ class VisionEstimator:
     def estimate(self, label: str, part: str = "centre",
                  handle: tuple[float, float] = (0.025, 0.018)) -> Estimate:
         """`part="handle"`: grasp on the narrow end of the label's points (`handle_part`, with
-        `handle` = (slab, inset)), position at the rest's centre, where such an end is found."""
-        rows = [self.scene(i, [label]).estimate(label, handle=handle if part == "handle"
-                                                else None)
+        `handle` = (slab, inset)), position at the rest's centre, where such an end is found;
+        for a label the task reaches from the front (`approach`), on its lever
+        (`front_handle_part`)."""
+        is_handle = part == "handle"
+        approach = self.task.approach.get(label) if is_handle else None
+        rows = [self.scene(i, [label]).estimate(label, handle=handle if is_handle else None,
+                                                approach=approach)
                 for i in range(self.task.num_envs)]
         device = self.task.device
         position = torch.stack([r.position.float() for r in rows]).to(device)
