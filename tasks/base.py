@@ -104,9 +104,6 @@ class PSLTaskEnv(BaseEnv):
     global_camera_size: ClassVar[int] = 128
     global_camera_fov: ClassVar[float] = 1.0
     robot_base: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
-    policy_control_mode: ClassVar[str] = "pd_ee_delta_pose"
-    """The action space the policy acts in: the paper's robosuite policies move the hand in
-    delta end-effector pose (robosuite's OSC)."""
     hand_turn_per_step: ClassVar[float | None] = None
     """The turn (rad) a unit rotation action commands in `pd_ee_delta_pose`; None keeps the
     Panda's 0.1. The hand follows some 35–40 % of a command within its step, so at 0.1 a turn of
@@ -125,7 +122,8 @@ class PSLTaskEnv(BaseEnv):
 
     def __init__(self, *args, robot_uids="panda_wristcam", robot_init_qpos_noise=0.02, **kwargs):
         self.robot_init_qpos_noise = robot_init_qpos_noise
-        kwargs.setdefault("control_mode", self.policy_control_mode)
+        # The paper's policies act in end-effector space (robosuite's OSC delta pose).
+        kwargs.setdefault("control_mode", "pd_ee_delta_pose")
         self._vocabulary: dict[str, list[Entity]] = {}
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 

@@ -222,11 +222,11 @@ def grasp_the_hammer(psl, trace: list | None = None) -> dict:
         a = torch.zeros(psl.action_space.shape)
         d = task.hammer.pose.p[0] - task.agent.tcp_pose.p[0]
         if closing == 0 and d.norm() > 0.006:
-            a[..., :3], a[..., -1] = (d / 0.1).clamp(-1, 1), 1.0
+            a[..., :3], a[..., 6] = (d / 0.1).clamp(-1, 1), 1.0
         elif closing < 4:
-            closing, a[..., -1] = closing + 1, -1.0
+            closing, a[..., 6] = closing + 1, -1.0
         else:
-            a[..., 2], a[..., -1] = 0.5, -1.0
+            a[..., 2], a[..., 6] = 0.5, -1.0
         _, _, _, _, info = psl.step(a)
         if trace is not None:
             trace.append((bool(task.agent.is_grasping(task.hammer)[0]),
@@ -297,7 +297,7 @@ def test_a_drive_with_the_held_hammer_fits_in_one_stage(psl):
         assert int(grasp_the_hammer(psl)["stage"][0]) == 1, seed
         for _ in range(25):
             a = torch.zeros(psl.action_space.shape)
-            a[..., -1] = -1.0
+            a[..., 6] = -1.0
             to = task.nail_back()[0] - task.hammer_face()[0]
             aim = to - torch.tensor([0.02, 0.0, 0.0])
             if aim[1:].norm() > 0.01 or aim[0] < -0.01:  # line the face up behind the head

@@ -184,11 +184,11 @@ def test_a_straight_lift_fits_in_one_stage(env, grasp_point):
                 a, lifting = torch.zeros(psl.action_space.shape), False
                 to_grasp = grasp_point(task) - task.agent.tcp_pose.p[0]
                 if closing == 0 and float(to_grasp.norm()) > 0.01:  # open, down to the grasp
-                    a[..., :3], a[..., -1] = (to_grasp / 0.1).clamp(-1, 1), 1.0
+                    a[..., :3], a[..., 6] = (to_grasp / 0.1).clamp(-1, 1), 1.0
                 elif closing < 3:
-                    closing, a[..., -1] = closing + 1, -1.0
+                    closing, a[..., 6] = closing + 1, -1.0
                 else:
-                    a[..., 2], a[..., -1], lifting = 1.0, -1.0, True
+                    a[..., 2], a[..., 6], lifting = 1.0, -1.0, True
                 _, reward, _, _, info = psl.step(a)
                 success, steps = bool(info["success"][0]), steps + 1
                 if lifting:

@@ -13,7 +13,7 @@ from mani_skill.utils.structs.pose import Pose
 
 from ..base import PSLTaskEnv, quaternion_yaw, register, render_material, yaw_quaternions
 from ..oracle import CLOSED, OPEN, Oracle
-from .common import POLICY_CONTROL_MODE, from_metaworld
+from .common import from_metaworld
 
 GREEN = (0.15, 0.6, 0.2, 1.0)
 METAL = (0.6, 0.6, 0.63, 1.0)
@@ -49,7 +49,6 @@ class WrenchAndPegEnv(PSLTaskEnv):
     MW-Assembly and MW-Disassemble), as `_SCENE` describes."""
 
     suite = "metaworld"
-    policy_control_mode = POLICY_CONTROL_MODE
     grasp_part = "handle"  # Meta-World's wrench is held by its handle
     grasp_offset = 0.04
 

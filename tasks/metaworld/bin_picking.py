@@ -12,7 +12,7 @@ from mani_skill.utils.structs.pose import Pose
 
 from ..base import PSLTaskEnv, register, render_material
 from ..oracle import CLOSED, OPEN, Oracle
-from .common import POLICY_CONTROL_MODE, from_metaworld
+from .common import from_metaworld
 
 RED = (0.75, 0.12, 0.1, 1.0)
 BLUE = (0.12, 0.25, 0.8, 1.0)
@@ -60,7 +60,6 @@ class MWBinPickingEnv(PSLTaskEnv):
     paper_name = "MW-Bin-Picking"
     aliases = ("BinPicking", "MW-BinPicking")
     suite = "metaworld"
-    policy_control_mode = POLICY_CONTROL_MODE
     description = "move the cube in the red bin into the blue bin."
     reference_plan = (("cube in red bin", "grasp"), ("blue bin", "place"))
     labels = ("cube in red bin", "red bin", "blue bin")

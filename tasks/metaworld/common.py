@@ -10,11 +10,6 @@ from __future__ import annotations
 
 ROBOT_BASE_X = -0.615
 
-POLICY_CONTROL_MODE = "pd_ee_delta_pos"
-"""Meta-World's hand does not turn: its action is the hand's xyz and the gripper (Meta-World
-v2's 4-D action space), so the policy acts in delta position; the Seq still sets the hand's yaw
-for each stage."""
-
 
 def from_metaworld(x: float, y: float) -> tuple[float, float]:
     """A Meta-World (x right, y forward) point relative to the robot base, in ManiSkill's

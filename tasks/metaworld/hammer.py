@@ -13,7 +13,7 @@ from mani_skill.utils.structs.pose import Pose
 
 from ..base import PSLTaskEnv, quaternion_yaw, register, render_material
 from ..oracle import CLOSED, Oracle, nearest_yaw
-from .common import POLICY_CONTROL_MODE, from_metaworld
+from .common import from_metaworld
 
 HAMMER_RED = (0.65, 0.0, 0.0, 1.0)
 METAL = (0.65, 0.65, 0.65, 1.0)
@@ -72,7 +72,6 @@ class MWHammerEnv(PSLTaskEnv):
     paper_name = "MW-Hammer"
     aliases = ("Hammer", "MWHammer")
     suite = "metaworld"
-    policy_control_mode = POLICY_CONTROL_MODE
     description = "use the red hammer to push in the nail."
     reference_plan = (("red hammer", "grasp"), ("nail", "push"))
     labels = ("red hammer", "nail")
