@@ -143,6 +143,10 @@ def test_a_released_object_counts_once_the_tcp_is_past_robosuites_reach(make_env
                                                         dim=-1))
         assert torch.equal(task.gripper_away(actor), r_reach < 0.6)
         assert bool(task.gripper_away(actor).all()) is (d > 0.0424)
+        # A grasp the caller has already queried is taken as given.
+        held = torch.ones_like(r_reach, dtype=torch.bool)
+        assert not task.gripper_away(actor, held).any()
+        assert torch.equal(task.gripper_away(actor, ~held), r_reach < 0.6)
 
 
 def test_lift_success_needs_height_and_a_grasp(make_env):
