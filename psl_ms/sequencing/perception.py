@@ -277,8 +277,9 @@ def front_handle_part(points: torch.Tensor, approach: Sequence[float], inset: fl
 
     From above, such a handle's points form an L, and `handle_part` finds no narrow end on it.
     Seen along the approach, the lever is the points within `depth` of the front-most (its
-    thickness, and the ±2 cm a lever 15 cm long turned 0.13 rad from the approach adds), and the
-    stem is what lies more than `stem_gap` behind them. The grasp closes `inset` in from the
+    thickness, and the depth a long lever spans when it stands a little turned from the
+    approach: 2 cm for 15 cm at 0.13 rad), and the stem is what lies more than `stem_gap` behind
+    them. The grasp closes `inset` in from the
     lever's free end, the end of its span away from the stem, half-way up the lever and half-way
     through its seen depth there. None where no stem is seen."""
     if len(points) < 10:
