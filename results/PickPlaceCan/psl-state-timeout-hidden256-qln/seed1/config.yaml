@@ -62,6 +62,8 @@ sequencer:
     handle_inset: 0.018
     place_turn: 1.5707963267948966
     place_turn_min_lever: 0.02
+    tool_gap: 0.02
+    tool_lead_depth: 0.03
     device: cpu
   perception:
     cameras:
@@ -103,6 +105,9 @@ sequencer:
     push:
       distance: 0.05
       direction: null
+      goal: null
+      within: null
+      max_rise: null
     open:
       threshold: 0.3
       joint: revolute
@@ -196,10 +201,11 @@ train:
   episodes: 5000
   eval_every: 100
   eval_episodes: 20
+  eval_scenes: fresh
   checkpoint_every: 100
   checkpoint_replay: true
   video: false
   log_every: 1000
   torch_threads: 1
 resume: false
-out_dir: /root/psl-runs/PickPlaceCan/psl-state-timeout-hidden256-qln/seed1
+out_dir: /root/psl-runs/PickPlaceCan/psl-state-hidden256-qln-timeout/seed1
