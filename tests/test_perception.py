@@ -559,6 +559,5 @@ def test_door_lever_estimate_keeps_its_sparsely_seen_end(make_env, seed):
     scene = Perceiver().observe(frames, vocab, task.robot_segmentation_ids())
     assert torch.linalg.norm(scene.estimate("door handle").position - reference) < 0.01
     # The grasp the Seq reaches for from the front: on the lever, 4 cm in from its free end.
-    est = scene.estimate("door handle", noise=False, handle=(0.025, 0.018),
-                         approach=task.approach["door handle"])
+    est = scene.estimate("door handle", noise=False, approach=task.approach["door handle"])
     assert torch.linalg.norm(est.grasp - task.handle_grasp_position()[0]) < 0.015

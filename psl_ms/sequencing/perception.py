@@ -279,9 +279,9 @@ def front_handle_part(points: torch.Tensor, approach: Sequence[float], inset: fl
     Seen along the approach, the lever is the points within `depth` of the front-most (its
     thickness, and the depth a long lever spans when it stands a little turned from the
     approach: 2 cm for 15 cm at 0.13 rad), and the stem is what lies more than `stem_gap` behind
-    them. The grasp closes `inset` in from the
-    lever's free end, the end of its span away from the stem, half-way up the lever and half-way
-    through its seen depth there. None where no stem is seen."""
+    them. The grasp closes `inset` in from the lever's free end, the end of its span away from
+    the stem, half-way up the lever and half-way through its seen depth there. None where no
+    stem is seen."""
     if len(points) < 10:
         return None
     q = torch.tensor([0.02, 0.98], dtype=points.dtype, device=points.device)
@@ -422,8 +422,8 @@ class Scene:
                  approach: Sequence[float] | None = None) -> Estimate:
         """Position (centre or mean of the label's points), yaw (principal axis in xy) and
         confidence; with `handle` = (slab, inset), also the grasp point on a handle and the body's
-        centre as the position (`handle_part`), where one is found; with `approach` as well, on a
-        handle reached from the front along it (`front_handle_part`, its own inset).
+        centre as the position (`handle_part`), where one is found; with `approach` instead, on
+        a handle reached from the front along it (`front_handle_part`).
 
         An empty or tiny mask gives confidence 0 and a NaN position, counted in `stats`; noise of
         `pose_noise_sigma` is added to valid positions unless `noise` is False.
@@ -442,9 +442,9 @@ class Scene:
             position = pts.mean(0)
         yaw, yaw_conf = principal_axis_angle(pts)
         grasp = None
-        if handle is not None:
-            part = (handle_part(pts, yaw, *handle) if approach is None
-                    else front_handle_part(pts, approach))
+        if handle is not None or approach is not None:
+            part = (front_handle_part(pts, approach) if approach is not None
+                    else handle_part(pts, yaw, *handle))
             if part is None:
                 self.stats["no_handle"] += 1
             else:
