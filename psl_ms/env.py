@@ -276,8 +276,8 @@ class PSLEnv(TaskView):
         self.stage_steps += 1
         info: dict[str, Any] = {"success": success, "success_once": self.success_once.clone(),
                                 "mp_time": 0.0, "stage": self.stage.clone()}
-        met = (self.conditions.met(self.stage, self.stages)
-               if self.termination == "conditions" else torch.zeros_like(success))
+        checked = self.termination == "conditions"
+        met = self.conditions.met(self.stage, self.stages) if checked else torch.zeros_like(success)
         timeout = self.stage_steps >= self.stage_horizon
         # After the last stage's condition there is nowhere to sequence to: the policy keeps
         # acting (e.g. lifting what it grasped) until the episode ends or the stage times out.
@@ -288,7 +288,9 @@ class PSLEnv(TaskView):
         finished = self.stage >= len(self._plan)
         truncated = finished & ~terminated
         moving = advance & ~finished
-        info |= {"condition_met": met, "stage_timeout": timeout & ~met}
+        info["stage_timeout"] = timeout & ~met
+        if checked:  # under the timeout ablation no condition is checked, so none is reported
+            info["condition_met"] = met
         if moving.any():  # the arm moved: the step's observation is stale
             info |= self._sequence(moving.nonzero().squeeze(1))
             task_obs = None

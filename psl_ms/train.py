@@ -202,12 +202,13 @@ def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: 
                       episodes: int, first_seed: int) -> dict[str, Any]:
     """Roll out the mean policy for `episodes` seeded episodes on a one-env `env`: the success
     rate, the mean return, and per plan stage the share of episodes in which its condition held
-    (where the episodes stall; E2E has no stages). Training's evaluation and `psl_ms.eval` both
-    read this."""
+    (where the episodes stall; E2E has no stages; None where the env checks no condition, as
+    under `termination=timeout`). Training's evaluation and `psl_ms.eval` both read this."""
     stack = FrameStack(frame_stack)
     stages = len(env.plan) if isinstance(env, PSLEnv) else 0
     successes, returns = [], []
     met = np.zeros((episodes, stages), dtype=bool)
+    checked = False
     for k in range(episodes):
         obs, _ = env.reset(seed=first_seed + k)
         stacked, total, done = stack.reset(obs), 0.0, False
@@ -220,10 +221,11 @@ def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: 
             if "condition_met" in info:  # PSL: mark the stages whose condition held this step
                 held = info["condition_met"].to(info["stage"].device)
                 met[k, info["stage"][held].tolist()] = True
+                checked = True
         successes.append(float(info["success_once"].float().mean()))
         returns.append(total)
     return {"success_rate": float(np.mean(successes)), "return": float(np.mean(returns)),
-            "stages_met": met.mean(axis=0).tolist()}
+            "stages_met": met.mean(axis=0).tolist() if checked else [None] * stages}
 
 
 class Workspace:

@@ -48,6 +48,9 @@ def main(argv: list[str] | None = None) -> dict:
     state, env, agent, frame_stack = load_policy(args.checkpoint, args.overrides)
     if not isinstance(env, PSLEnv):
         raise SystemExit("an E2E checkpoint has no stages")
+    if env.termination != "conditions":
+        raise SystemExit("this run checks no stage condition (termination=timeout); add "
+                         "termination=conditions to see which of its stages' conditions held")
     stack = FrameStack(frame_stack)
 
     stages = len(env.plan)

@@ -251,7 +251,10 @@ def test_fixed_timeout_ablation_ignores_conditions():
         env.reset(seed=2)
         for _ in range(5):
             _, _, _, _, info = env.step(act(-0.1, -1.0))
-        assert not info["condition_met"].any()
+        assert "condition_met" not in info and not info["stage_timeout"].any()
+        for _ in range(20):
+            _, _, _, _, info = env.step(act(-0.1, -1.0))
+        assert info["stage_timeout"].all() and int(env.stage[0]) == 1
     finally:
         env.close()
 

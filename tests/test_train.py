@@ -128,6 +128,17 @@ def test_stage_trace_reads_a_checkpoint_stage_by_stage(tmp_path, script):
     assert 0 <= first["end_distance"] < 0.5
 
 
+def test_the_timeout_ablation_writes_no_stage_condition_it_did_not_check(tmp_path):
+    """Under `termination=timeout` no condition is checked: eval.csv leaves the stage columns
+    empty rather than reading 0, which would say the policy never met them."""
+    workspace = Workspace(config(tmp_path, "termination=timeout", "train.episodes=2"))
+    workspace.train()
+    workspace.env.close()
+    with (tmp_path / "eval.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert rows and all(r["stage1_met"] == "" and r["success_rate"] != "" for r in rows)
+
+
 def test_e2e_baseline_runs_from_the_same_cli(tmp_path):
     workspace = Workspace(config(tmp_path, "method=e2e", "e2e_horizon=8", "train.episodes=2"))
     workspace.train()
