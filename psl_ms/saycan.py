@@ -343,12 +343,13 @@ class SayCan:
         held = self.task.held_at_start  # an object the episode starts with in the hand
         self.gripper, self.steps, self.in_hand = (OPEN if held is None else CLOSED), 0, (None, None)
         env0 = torch.tensor([0])
-        failures, mp_time, reasons, skipped = 0, 0.0, [], []
+        failures, mp_time, reasons, skipped, fallbacks = 0, 0.0, [], [], []
         for region, condition in plan:
             outcome = self.sequencer.move_to(region, condition, env0, held=held)
             mp_time += outcome.seconds
             failures += int((~outcome.reached).sum())
             reasons += [f"{condition} {region}: {r}" for r in outcome.reason if r]
+            fallbacks += [f for f in outcome.fallback if f]
             if condition == "grasp":
                 self.grasp(region)
                 held = region
@@ -366,7 +367,7 @@ class SayCan:
                        if k != "success" and v.dtype == torch.bool and bool(v[0]))
         return {"success": bool(info["success"][0]), "steps": self.steps, "mp_time": mp_time,
                 "sequence_failed": failures, "failures": reasons, "no_skill": skipped,
-                "holds": holds}
+                "fallbacks": fallbacks, "holds": holds}
 
     def close(self) -> None:
         self.env.close()

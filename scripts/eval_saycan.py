@@ -6,8 +6,9 @@
 
 By default the Seq module is the paper's: estimates from the two global RGB-D cameras and OMPL
 AIT* against their point cloud. Plans are the task's reference plan unless `--plan llm`.
-Ends with one JSON line including `success_rate` and `holds`: in how many episodes each of the
-task's booleans (`evaluate()`: a chain's elements done, an object grasped) held at the end.
+Ends with one JSON line including `success_rate`, `holds`: in how many episodes each of the
+task's booleans (`evaluate()`: a chain's elements done, an object grasped) held at the end, and
+`fallbacks`: how often the planned mover took each of its fallbacks (`motion/mover.py`).
 """
 
 from __future__ import annotations
@@ -67,6 +68,8 @@ def main() -> None:
         "mean_mp_time": sum(r["mp_time"] for r in results) / n,
         "sequence_failures": sum(r["sequence_failed"] for r in results),
         "holds": dict(sorted(Counter(k for r in results for k in r["holds"]).items())),
+        "fallbacks": dict(sorted(Counter(f for r in results for move in r["fallbacks"]
+                                         for f in move.split(",")).items())),
         "seconds": round(time.perf_counter() - start, 1),
     }))
 

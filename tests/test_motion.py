@@ -369,3 +369,33 @@ def test_a_reach_under_a_shelf_moves_towards_the_base(mover):
     assert out.success and out.fallback == "toward_base", out
     assert 0.5 <= goal.target[0, 3] < 0.6 and abs(goal.target[1, 3]) < 1e-6
     assert goal.target[2, 3] == pytest.approx(0.15) and mover.checker.valid_one(goal.q)
+
+
+def test_a_wrist_just_under_a_shelf_reaches_the_target_and_backs_out(mover):
+    """Where only the spheres' margin meets the shelf, the target itself is the goal: reached
+    by a last stretch from towards the base that FCL checks, not by a shifted target (whose IK
+    branch the moves after it would inherit). Planning on from there, the start backs out the
+    way it came, as no lift is free."""
+    shelf = grid((0.56, 0.8), (-0.25, 0.25), (0.45, 0.49), 0.0075)
+    mover.set_scene(np.concatenate([TABLE, shelf]))
+    start = mover.ik.solve(top_down_pose([0.3, 0.0, 0.2], REST_CLOSING), REST_QPOS)[0]
+    target = top_down_pose([0.6, 0.0, 0.15], REST_CLOSING)
+    out, goal = mover.plan(start, target)
+    assert out.success and out.fallback == "exact_toward_base", out
+    exact = goal.approach
+    assert not mover.checker.valid_one(exact) and mover.checker.exact_valid(exact)[0]
+    np.testing.assert_allclose(mover.tcp_pose(out.path[-1]), target, atol=2e-3)
+    assert mover.tcp_pose(goal.q)[0, 3] < 0.6 - 1e-3  # the stretch comes in from the base side
+    back, how = mover.escape_start(exact)
+    assert how == "exact_retreat" and mover.checker.valid_one(back)
+    assert mover.tcp_pose(back)[0, 3] < 0.6 - 1e-3
+    # A target out of the cloud (a grasp's last leg) keeps its last stretch on its approach:
+    # from a start elsewhere the target shifts, and from one on the approach the stretch goes
+    # straight down from it, the arm on the branch it came on.
+    assert mover.select_goal(target, start, off_axis=False).fallback == "toward_base"
+    lower = target.copy()
+    lower[2, 3] -= 0.01  # still within the margin below the shelf
+    out, down = mover.plan(exact, lower, off_axis=False)
+    assert out.success and out.fallback == "exact_direct" and len(out.path) == 2, out
+    np.testing.assert_allclose(mover.tcp_pose(out.path[-1]), lower, atol=2e-3)
+    assert np.abs(out.path[-1] - exact).max() < 0.5

@@ -9,14 +9,18 @@ fallback name, never exceptions.
 Fallbacks, in the order tried:
 - `exact_approach`: the spheres reject the goal but the simulator's hulls (FCL) accept it, as
   for grasps close to the table: plan to a point backed off along the approach, then take the last
-  straight stretch checked exactly;
+  straight stretch checked exactly; `exact_lift` / `exact_toward_base` when that point is only
+  free above the goal or towards the robot (a wrist just under a wall cabinet); `exact_direct`
+  when the start itself, only the hulls accept, is on the approach behind the goal (the first
+  leg of a grasp under a cabinet ended there) and the stretch from it is free;
 - `backoff` / `lift` / `toward_base`: the goal itself collides: move the target back along the
   approach axis, then up (what the official code does), then horizontally towards the robot (a
   top-down reach whose wrist runs into a wall cabinet above), in `backoff_step`s up to
   `backoff_max`;
 - `exact_depart` / `start_lift`: the spheres reject the start (e.g. just after a grasp, close to
   the table): lift the TCP straight up until they accept it, and plan from there; `exact_depart`
-  when FCL finds the start and the lift free, `start_lift` when the start truly touches something.
+  when FCL finds the start and the lift free, `start_lift` when the start truly touches something;
+  `exact_retreat` / `start_retreat` back the TCP out towards the robot where no lift is free.
 """
 
 from __future__ import annotations
@@ -152,8 +156,12 @@ class Mover:
         sols = [q for t in variants for q in self.ik.solve(t, q_start, self.checker.finger, count)]
         return sorted(sols, key=lambda q: float(np.abs(q - q_start).sum()))
 
-    def select_goal(self, target: np.ndarray, q_start: np.ndarray) -> Goal:
-        """The nearest free IK solution for a base-frame TCP target, with fallbacks."""
+    def select_goal(self, target: np.ndarray, q_start: np.ndarray,
+                    off_axis: bool = True) -> Goal:
+        """The nearest free IK solution for a base-frame TCP target, with fallbacks.
+        `off_axis=False` keeps an exact approach's last stretch on the approach axis: where the
+        target has been taken out of the cloud (the last leg of a grasp), a stretch from the
+        side, which FCL checks against the cloud alone, could sweep the fingers through it."""
         shoulder = self.model.joints["panda_joint2"].origin[:3, 3] + \
             self.model.joints["panda_joint1"].origin[:3, 3]
         if np.linalg.norm(target[:3, 3] - shoulder) > self.model.tcp_reach + self.cfg.backoff_max:
@@ -167,23 +175,30 @@ class Mover:
                 return Goal(free[0], None, target, None, None, seen)
         steps = np.arange(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1)
         back = -target[:3, 2]
-        if self.cfg.exact_goal:
-            for q in sols:
-                if not self.checker.exact_valid(q)[0]:
-                    continue
-                for k in steps:
-                    pre_target = target.copy()
-                    pre_target[:3, 3] += back * k * self.cfg.backoff_step
-                    pre = self.ik.solve_one(pre_target, q, self.checker.finger)
-                    if pre is not None and self.checker.valid_one(pre) \
-                            and self.checker.exact_motion_valid(pre, q):
-                        return Goal(pre, q, target, "exact_approach", None, seen)
         directions = [("backoff", back)]
         if abs(back @ [0.0, 0.0, 1.0]) < 0.99:
             directions.append(("lift", np.array([0.0, 0.0, 1.0])))
         inward = np.r_[-target[:2, 3], 0.0]  # towards the base: the wrist out from under a
         if np.linalg.norm(inward) > 1e-6:      # cabinet that a top-down reach runs into
             directions.append(("toward_base", inward / np.linalg.norm(inward)))
+        if self.cfg.exact_goal:
+            # The target itself, reached by a straight last stretch the hulls accept, before any
+            # shifted target: a goal moved off the target can sit on another IK branch (an
+            # elbow swung out), and the moves after it start from there.
+            ways = directions if off_axis else directions[:1]
+            on_axis = self._behind(target, q_start)
+            for q in (q for q in sols if self.checker.exact_valid(q)[0]):  # nearest first
+                if on_axis and self.checker.exact_motion_valid(q_start, q):
+                    return Goal(q_start, q, target, "exact_direct", None, seen)
+                for name, direction in ways:
+                    for k in steps:
+                        pre_target = target.copy()
+                        pre_target[:3, 3] += direction * k * self.cfg.backoff_step
+                        pre = self.ik.solve_one(pre_target, q, self.checker.finger)
+                        if pre is not None and self.checker.valid_one(pre) \
+                                and self.checker.exact_motion_valid(pre, q):
+                            fallback = "exact_approach" if name == "backoff" else f"exact_{name}"
+                            return Goal(pre, q, target, fallback, None, seen)
         for name, direction in directions:
             for k in steps:
                 shifted = target.copy()
@@ -195,22 +210,41 @@ class Mover:
                     return Goal(free[0], None, shifted, name, None, seen)
         return Goal(failure="goal_in_collision" if seen else "unreachable", ik_solutions=seen)
 
+    def _behind(self, target: np.ndarray, q_start: np.ndarray) -> bool:
+        """The start is a configuration only the hulls accept, on the target's approach axis
+        within `backoff_max` behind it: where the first leg of a grasp left the hand above a
+        target under a cabinet. The last stretch can then start right there."""
+        back = -target[:3, 2]
+        offset = self.tcp_pose(q_start)[:3, 3] - target[:3, 3]
+        along = float(offset @ back)
+        return (0.0 < along <= self.cfg.backoff_max + 1e-6
+                and float(np.linalg.norm(offset - along * back)) < self.cfg.backoff_step
+                and not self.checker.valid_one(q_start)
+                and bool(self.checker.exact_valid(q_start)[0]))
+
     def escape_start(self, q_start: np.ndarray) -> tuple[np.ndarray | None, str]:
         """A free configuration straight above a start the spheres reject: `exact_depart` when
         the hulls accept the start and the lift (checked with FCL), else `start_lift` (the start
-        truly touches something; the lift is the way out)."""
+        truly touches something; the lift is the way out). Where no lift is free (a wrist just
+        under a wall cabinet, reached by `exact_toward_base`), the TCP backs out horizontally
+        towards the robot instead: `exact_retreat`, `start_retreat`."""
         tcp = self.tcp_pose(q_start)
         exact = self.cfg.exact_goal and bool(self.checker.exact_valid(q_start)[0])
         n = int(round(self.cfg.start_lift_max / self.cfg.backoff_step))
-        for k in range(1, n + 1):
-            up = tcp.copy()
-            up[2, 3] += k * self.cfg.backoff_step
-            q = self.ik.solve_one(up, q_start, self.checker.finger)
-            if q is None or not self.checker.valid_one(q):
-                continue
-            if exact and self.checker.exact_motion_valid(q_start, q):
-                return q, "exact_depart"
-            return q, "start_lift"
+        inward = np.r_[-tcp[:2, 3], 0.0]
+        ways = [("depart", "lift", np.array([0.0, 0.0, 1.0]))]
+        if np.linalg.norm(inward) > 1e-6:
+            ways.append(("retreat", "retreat", inward / np.linalg.norm(inward)))
+        for exact_name, name, direction in ways:
+            for k in range(1, n + 1):
+                moved = tcp.copy()
+                moved[:3, 3] += direction * k * self.cfg.backoff_step
+                q = self.ik.solve_one(moved, q_start, self.checker.finger)
+                if q is None or not self.checker.valid_one(q):
+                    continue
+                if exact and self.checker.exact_motion_valid(q_start, q):
+                    return q, f"exact_{exact_name}"
+                return q, f"start_{name}"
         return None, "start_lift"
 
     def joint_goal(self, q_goal: np.ndarray) -> Goal:
@@ -284,8 +318,9 @@ class Mover:
         return self.plan(q_start, None, self.joint_goal(q_goal))[0]
 
     def plan(self, q_start: np.ndarray, target: np.ndarray | None,
-             goal: Goal | None = None) -> tuple[PlanResult, Goal]:
-        """Plan (no execution) from a configuration to a base-frame TCP target (or a goal)."""
+             goal: Goal | None = None, off_axis: bool = True) -> tuple[PlanResult, Goal]:
+        """Plan (no execution) from a configuration to a base-frame TCP target (or a goal;
+        `off_axis` as in `select_goal`)."""
         t0 = time.perf_counter()
         checks0, ctime0 = self.checker.checks, self.checker.check_time
         q_start = np.asarray(q_start, dtype=np.float64).reshape(-1)
@@ -307,10 +342,13 @@ class Mover:
             target = np.asarray(target, dtype=np.float64)
             if target.shape != (4, 4) or not np.isfinite(target).all():
                 return result(False, "invalid_input")
-            goal = self.select_goal(target, q_start)
+            goal = self.select_goal(target, q_start, off_axis)
         if goal.failure:
             return result(False, goal.failure, goal=goal)
         fallback = goal.fallback
+        if fallback == "exact_direct":  # the start is on the approach: its stretch, FCL-checked
+            return result(True, None, fallback, goal, np.array([q_start, goal.approach]),
+                          "direct")
         prefix = [q_start]
         start = q_start
         if not self.checker.valid_one(q_start):
@@ -338,9 +376,10 @@ class Mover:
         return result(True, None, fallback, goal, path, planned.status, planned.plan_time)
 
     def move_to_pose(self, env, target_world, cloud=None, allowed=(),
-                     execute: bool = True, open_hand: bool = False, carried=()) -> PlanResult:
+                     execute: bool = True, open_hand: bool = False, carried=(),
+                     off_axis: bool = True) -> PlanResult:
         """Plan env 0's TCP to a world-frame pose (4×4 or 7-vector) avoiding `cloud` (or the
-        scene last set), and run the path through `pd_joint_pos`."""
+        scene last set), and run the path through `pd_joint_pos` (`off_axis`: `select_goal`'s)."""
         t0 = time.perf_counter()
         q_start, finger = robot_state(env)
         scene_time = 0.0
@@ -356,7 +395,7 @@ class Mover:
             target = np.linalg.inv(self.base) @ pose_to_matrix(target_world)
         except Exception:
             return PlanResult(False, failure="invalid_input")
-        out, _ = self.plan(q_start, target)
+        out, _ = self.plan(q_start, target, off_axis=off_axis)
         out.scene_time = scene_time
         out.mp_time += scene_time
         if not out.success or not execute:

@@ -249,9 +249,10 @@ class PlannedMover:
         held = list(task.vocabulary[carried]) if carried else []
         if carried:
             self.planner.hold(scene.points(carried), q)
-        # The held object's own contacts with the scene count as the arm's.
+        # The held object's own contacts with the scene count as the arm's. A target out of
+        # the cloud is reached along its approach only (`Mover.select_goal`).
         return self.planner.move_to_pose(task, target, allowed=allowed, open_hand=not carried,
-                                         carried=held)
+                                         carried=held, off_axis=not free)
 
 
 def _relative(base: Pose, target: Pose, i: int) -> Pose:
