@@ -161,6 +161,23 @@ def test_elements_count_once_done_and_close_needs_open(make_env):
     assert torch.allclose(r, torch.ones(1))
 
 
+def test_the_dense_reward_pays_the_best_undone_element_not_the_first(make_env):
+    """PSL moves on when a stage times out: with the microwave still shut, the kettle's stage
+    is paid for the kettle. Closing the microwave is paid only once it was opened (a shut
+    door is all of that element's progress)."""
+    env = make_env("KitchenMS10-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    info = task.evaluate()
+    idle = float(task.compute_dense_reward(None, None, info)[0])
+    assert int(info["elements_done"][0]) == 0 and idle < 0.1
+    x, y = task.kettle_start
+    place_kettle(task, x + 0.5 * (task.kettle_travel - task.kettle_tolerance), y)
+    info = task.evaluate()
+    assert not info["microwave_done"].any() and not info["kettle_done"].any()
+    assert float(task.compute_dense_reward(None, None, info)[0]) >= 0.25
+
+
 def test_a_joint_turned_through_its_goal_band_within_one_step_is_done(make_env):
     """A hand at full speed turned the burner's knob from -0.47 to -1.25 rad in one control
     step, past the whole band of -0.92 ± 0.3, then to its stop: done, as the knob passed its

@@ -706,21 +706,24 @@ class KitchenEnv(PSLTaskEnv):
         return info["elements_done"].float()
 
     def compute_dense_reward(self, obs, action, info):
-        """Staged: the elements done, plus for the first undone one 0.5 for reaching its
-        handle (1 - tanh 10 d) and 0.5 for its progress towards the goal."""
+        """Staged: the elements done, plus the best of the undone elements' shaping, 0.5 for
+        reaching its handle (1 - tanh 10 d) and 0.5 for its progress towards the goal. The
+        best, as robosuite's multi-object rewards take the best object, not the first in the
+        list: D4RL counts elements done in any order, and an agent that starts beside a later
+        element (its own stage, after an earlier one failed) is paid for that one."""
         n = len(self.elements)
         reward = info["elements_done"].float()
-        nxt = torch.where(self.completed.all(-1), torch.zeros_like(info["elements_done"]),
-                          (~self.completed).float().argmax(-1))
         extra = torch.zeros_like(reward)
         for k, name in enumerate(self.elements):
-            rows = nxt == k
-            if not bool(rows.any()):
+            requires = ELEMENTS[name].requires
+            open_ = ~self.completed[:, k]
+            if requires is not None:  # closing the microwave counts only once it was opened
+                open_ = open_ & self.completed[:, self.elements.index(requires)]
+            if not bool(open_.any()):
                 continue
             d = torch.linalg.norm(self.agent.tcp_pose.p - self.element_site(name), dim=-1)
-            reach = 0.5 * (1 - torch.tanh(10 * d))
-            progress = 0.5 * self._progress(name)
-            extra = torch.where(rows & ~self.completed[:, k], reach + progress, extra)
+            shaped = 0.5 * (1 - torch.tanh(10 * d)) + 0.5 * self._progress(name)
+            extra = torch.where(open_, torch.maximum(extra, shaped), extra)
         return torch.where(info["success"], torch.full_like(reward, float(n)), reward + extra)
 
     def _progress(self, name: str) -> torch.Tensor:

@@ -46,7 +46,8 @@ FLIP = np.diag([-1.0, -1.0, 1.0, 1.0])  # half a turn about the TCP's approach a
 @dataclass
 class Goal:
     q: np.ndarray | None = None
-    """Goal of the search (free in the sphere model)."""
+    """Goal of the search (free in the sphere model); under `exact_direct` the start itself,
+    and no search."""
     approach: np.ndarray | None = None
     """With `exact_approach`: the true goal, a straight, exactly checked stretch beyond `q`."""
     target: np.ndarray | None = None
