@@ -349,7 +349,7 @@ class SayCan:
             mp_time += outcome.seconds
             failures += int((~outcome.reached).sum())
             reasons += [f"{condition} {region}: {r}" for r in outcome.reason if r]
-            fallbacks += [f for f in outcome.fallback if f]
+            fallbacks += outcome.fallback  # the movers record only the fallbacks taken
             if condition == "grasp":
                 self.grasp(region)
                 held = region

@@ -208,7 +208,7 @@ def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: 
     stages = len(env.plan) if isinstance(env, PSLEnv) else 0
     successes, returns = [], []
     met = np.zeros((episodes, stages), dtype=bool)
-    checked = False
+    checked = isinstance(env, PSLEnv) and env.termination == "conditions"
     for k in range(episodes):
         obs, _ = env.reset(seed=first_seed + k)
         stacked, total, done = stack.reset(obs), 0.0, False
@@ -221,7 +221,6 @@ def run_eval_episodes(env: PSLEnv | E2EEnv, agent: Any, frame_stack: int, step: 
             if "condition_met" in info:  # PSL: mark the stages whose condition held this step
                 held = info["condition_met"].to(info["stage"].device)
                 met[k, info["stage"][held].tolist()] = True
-                checked = True
         successes.append(float(info["success_once"].float().mean()))
         returns.append(total)
     return {"success_rate": float(np.mean(successes)), "return": float(np.mean(returns)),

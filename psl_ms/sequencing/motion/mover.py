@@ -41,6 +41,15 @@ from psl_ms.sequencing.motion.robot_model import TCP_LINK, PandaModel, panda_urd
 from psl_ms.sequencing.motion.scene import PointCloudScene
 
 FLIP = np.diag([-1.0, -1.0, 1.0, 1.0])  # half a turn about the TCP's approach axis
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def toward_base(position: np.ndarray) -> np.ndarray | None:
+    """The horizontal unit direction from a base-frame point towards the robot's base (the
+    wrist out from under a cabinet a top-down reach runs into); None right above the base."""
+    inward = np.r_[-position[:2], 0.0]
+    norm = float(np.linalg.norm(inward))
+    return inward / norm if norm > 1e-6 else None
 
 
 @dataclass
@@ -177,11 +186,10 @@ class Mover:
         steps = np.arange(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1)
         back = -target[:3, 2]
         directions = [("backoff", back)]
-        if abs(back @ [0.0, 0.0, 1.0]) < 0.99:
-            directions.append(("lift", np.array([0.0, 0.0, 1.0])))
-        inward = np.r_[-target[:2, 3], 0.0]  # towards the base: the wrist out from under a
-        if np.linalg.norm(inward) > 1e-6:      # cabinet that a top-down reach runs into
-            directions.append(("toward_base", inward / np.linalg.norm(inward)))
+        if abs(back @ UP) < 0.99:
+            directions.append(("lift", UP))
+        if (inward := toward_base(target[:3, 3])) is not None:
+            directions.append(("toward_base", inward))
         if self.cfg.exact_goal:
             # The target itself, reached by a straight last stretch the hulls accept, before any
             # shifted target: a goal moved off the target can sit on another IK branch (an
@@ -192,14 +200,9 @@ class Mover:
                 if on_axis and self.checker.exact_motion_valid(q_start, q):
                     return Goal(q_start, q, target, "exact_direct", None, seen)
                 for name, direction in ways:
-                    for k in steps:
-                        pre_target = target.copy()
-                        pre_target[:3, 3] += direction * k * self.cfg.backoff_step
-                        pre = self.ik.solve_one(pre_target, q, self.checker.finger)
-                        if pre is not None and self.checker.valid_one(pre) \
-                                and self.checker.exact_motion_valid(pre, q):
-                            fallback = "exact_approach" if name == "backoff" else f"exact_{name}"
-                            return Goal(pre, q, target, fallback, None, seen)
+                    if (pre := self._exact_pre_goal(target, q, direction)) is not None:
+                        fallback = "exact_approach" if name == "backoff" else f"exact_{name}"
+                        return Goal(pre, q, target, fallback, None, seen)
         for name, direction in directions:
             for k in steps:
                 shifted = target.copy()
@@ -210,6 +213,20 @@ class Mover:
                 if free:
                     return Goal(free[0], None, shifted, name, None, seen)
         return Goal(failure="goal_in_collision" if seen else "unreachable", ik_solutions=seen)
+
+    def _exact_pre_goal(self, target: np.ndarray, q: np.ndarray,
+                        direction: np.ndarray) -> np.ndarray | None:
+        """A configuration the spheres accept, up to `backoff_max` from the TCP target along
+        `direction` (IK from `q`, the target's solution, to stay on its branch), whose straight
+        stretch to `q` FCL accepts: where an exact approach's last stretch starts."""
+        for k in range(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1):
+            pre_target = target.copy()
+            pre_target[:3, 3] += direction * k * self.cfg.backoff_step
+            pre = self.ik.solve_one(pre_target, q, self.checker.finger)
+            if pre is not None and self.checker.valid_one(pre) \
+                    and self.checker.exact_motion_valid(pre, q):
+                return pre
+        return None
 
     def _behind(self, target: np.ndarray, q_start: np.ndarray) -> bool:
         """The start is a configuration only the hulls accept, on the target's approach axis
@@ -232,11 +249,10 @@ class Mover:
         tcp = self.tcp_pose(q_start)
         exact = self.cfg.exact_goal and bool(self.checker.exact_valid(q_start)[0])
         n = int(round(self.cfg.start_lift_max / self.cfg.backoff_step))
-        inward = np.r_[-tcp[:2, 3], 0.0]
-        ways = [("depart", "lift", np.array([0.0, 0.0, 1.0]))]
-        if np.linalg.norm(inward) > 1e-6:
-            ways.append(("retreat", "retreat", inward / np.linalg.norm(inward)))
-        for exact_name, name, direction in ways:
+        ways = [(UP, "exact_depart", "start_lift")]
+        if (inward := toward_base(tcp[:3, 3])) is not None:
+            ways.append((inward, "exact_retreat", "start_retreat"))
+        for direction, exact_name, name in ways:
             for k in range(1, n + 1):
                 moved = tcp.copy()
                 moved[:3, 3] += direction * k * self.cfg.backoff_step
@@ -244,8 +260,8 @@ class Mover:
                 if q is None or not self.checker.valid_one(q):
                     continue
                 if exact and self.checker.exact_motion_valid(q_start, q):
-                    return q, f"exact_{exact_name}"
-                return q, f"start_{name}"
+                    return q, exact_name
+                return q, name
         return None, "start_lift"
 
     def joint_goal(self, q_goal: np.ndarray) -> Goal:
@@ -255,14 +271,9 @@ class Mover:
         if self.checker.valid_one(q_goal):
             return Goal(q_goal, None, target)
         if self.cfg.exact_goal and self.checker.exact_valid(q_goal)[0]:
-            steps = int(round(self.cfg.backoff_max / self.cfg.backoff_step))
-            for k in range(1, steps + 1):
-                pre_target = target.copy()
-                pre_target[:3, 3] -= target[:3, 2] * k * self.cfg.backoff_step
-                pre = self.ik.solve_one(pre_target, q_goal, self.checker.finger)
-                if pre is not None and self.checker.valid_one(pre) \
-                        and self.checker.exact_motion_valid(pre, q_goal):
-                    return Goal(pre, q_goal, target, "exact_approach")
+            pre = self._exact_pre_goal(target, q_goal, -target[:3, 2])
+            if pre is not None:
+                return Goal(pre, q_goal, target, "exact_approach")
         return Goal(failure="goal_in_collision")
 
     # ------------------------------------------------------------------ plans
