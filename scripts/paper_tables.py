@@ -178,6 +178,7 @@ class Run:
     steps: np.ndarray = field(default_factory=lambda: np.zeros(0))
     success: np.ndarray = field(default_factory=lambda: np.zeros(0))
     hours: np.ndarray | None = None  # eval.csv's own wall-clock column, where it has one
+    stages: np.ndarray | None = None  # (evals, plan stages): `stage<k>_met`, NaN where blank
     saycan: dict[str, Any] | None = None
 
     def first_reached(self, last_episode: float = float("inf")) -> int | None:
@@ -234,12 +235,20 @@ class Group:
         return text + (f", {n} seeds" if n > 1 else "")
 
 
+STAGE_COLUMN = re.compile(r"stage(\d+)_met")
+
+
 def read_eval(path: Path) -> dict[str, np.ndarray]:
     with path.open() as f:
         rows = [r for r in csv.DictReader(f) if r.get("episode") not in (None, "")]
     cols = {k: np.array([float(r[k]) for r in rows]) for k in ("episode", "step", "success_rate")}
     if rows and "wall_time_h" in rows[0]:
         cols["wall_time_h"] = np.array([float(r["wall_time_h"]) for r in rows])
+    stages = sorted((int(m.group(1)), k) for k in (rows[0] if rows else {})
+                    if (m := STAGE_COLUMN.fullmatch(k)))
+    if stages:  # blank where the run checked no condition (termination=timeout)
+        cols["stages"] = np.array([[float(r[k]) if r[k] not in (None, "") else np.nan
+                                    for _, k in stages] for r in rows])
     order = np.argsort(cols["episode"], kind="stable")
     return {k: v[order] for k, v in cols.items()}
 
@@ -280,6 +289,7 @@ def load(root: Path) -> tuple[dict[tuple[str, str], Group], list[str]]:
             run.episodes, run.steps, run.success = cols["episode"], cols["step"], cols[
                 "success_rate"]
             run.hours = cols.get("wall_time_h")
+            run.stages = cols.get("stages")
         group.runs.append(run)
     return {k: g for k, g in groups.items() if g.runs}, skipped
 
@@ -316,6 +326,27 @@ def curve(group: Group) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
         x = group.runs[0].episodes[group.runs[0].episodes <= last]
         ys = np.stack([np.interp(x, r.episodes, r.success) for r in group.runs])
     return x, ys.mean(0), ys.min(0), ys.max(0)
+
+
+def stage_curve(group: Group) -> tuple[np.ndarray, np.ndarray, int] | None:
+    """Seed-mean share of eval episodes in which each plan stage's condition held, over the
+    seeds whose eval.csv has the stage columns (older runs have none): the evals every such
+    seed logged up to the last episode all reached, (evals, stages), and the seeds it is over."""
+    runs = [r for r in group.runs if r.stages is not None]
+    if not runs or len({r.stages.shape[1] for r in runs}) > 1:
+        return None
+    last = min(r.episodes[-1] for r in runs)
+    common = set.intersection(*(set(r.episodes[r.episodes <= last].tolist()) for r in runs))
+    if not common:
+        return None
+    x = np.array(sorted(common))
+    return x, np.stack([r.stages[[at(r, e) for e in x]] for r in runs]).mean(0), len(runs)
+
+
+def stage_names(group: Group) -> list[str] | None:
+    """`region condition` per stage, from the first seed whose metadata has the plan."""
+    plan = next((r.meta["plan"] for r in group.runs if r.meta.get("plan")), None)
+    return None if plan is None else [f"{region} {condition}" for region, condition in plan]
 
 
 def summarize(group: Group) -> Summary:
@@ -468,6 +499,7 @@ def write_tables(groups: dict[tuple[str, str], Group], skipped: list[str], root:
                "(termination=timeout, stage_horizon=25).",))
     goal_lines, goal_counts = goals(groups)
     body += goal_lines
+    body += stage_table(groups)
     body += runs_table(groups, t.used)
     if skipped:
         body += ["## Skipped folders", "", *[f"- `{s}` (no eval.csv/saycan.json, or a name "
@@ -555,6 +587,41 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
     return lines + [""], counts
 
 
+CHAIN_TASKS = tuple(TASK_OF[c] for c in (*TABLE1_COLS, *TABLE2_COLS, *TABLE_MW_COLS))
+"""The tasks of more than one stage, in the tables' order."""
+
+
+def stage_table(groups: dict[tuple[str, str], Group]) -> list[str]:
+    """How far each plain PSL run's chain gets: per stage, the share of eval episodes in which
+    its condition held, at the run's last eval. The success column alone reads 0.00 whether a
+    four-stage chain stalls at its first stage or its last."""
+    lines = ["## Where the chains stall: stage by stage", "",
+             "Each plain PSL run with per-stage eval columns (`stage<k>_met`): the share of eval "
+             "episodes in which each stage's condition held, seed mean at the last eval every "
+             "such seed reached. A stage that times out hands over to the next, so a later "
+             "stage can hold after an earlier one failed; the success column is the task's own "
+             "check.", "",
+             "| task | run | seeds | episodes | stage conditions met | success |",
+             "|---|---|---|---|---|---|"]
+    for task in CHAIN_TASKS:
+        for (t, _), g in sorted(groups.items()):
+            if t != task or g.method != "psl" or not g.plain:
+                continue
+            found = stage_curve(g)
+            if found is None:
+                continue
+            x, met, seeds = found
+            names = stage_names(g) or [f"stage {k + 1}" for k in range(met.shape[1])]
+            chain = " → ".join(f"{n} {fmt(v)}" for n, v in zip(names, met[-1], strict=False))
+            runs = [r for r in g.runs if r.stages is not None]
+            success = float(np.mean([r.success[at(r, x[-1])] for r in runs]))
+            lines.append(f"| {task} | {g.name}{' (state)' if g.privileged else ''} | {seeds} | "
+                         f"{int(x[-1]):,} | {chain} | {fmt(success)} |")
+    if len(lines) == 6:
+        lines.append("| (none yet) | | | | | |")
+    return lines + [""]
+
+
 def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]]) -> list[str]:
     """Every committed run, one row a seed: progress, first ≥ THRESHOLD, provenance."""
     lines = ["## Every run", "",
@@ -596,8 +663,34 @@ def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]])
 
 
 # ----------------------------------------------------------------------------- plots
+def chain_group(groups: list[Group]) -> Group | None:
+    """The plain PSL group whose stage curves a plot shows beside the success curves: of those
+    with three stages or more, the one with the most seeds, then the longest."""
+    chains = [g for g in groups if g.method == "psl" and g.plain
+              and (c := stage_curve(g)) is not None and c[1].shape[1] >= 3]
+    return max(chains, key=lambda g: (stage_curve(g)[2], stage_curve(g)[0][-1]), default=None)
+
+
+def plot_stages(ax, group: Group) -> None:
+    x, met, seeds = stage_curve(group)
+    names = stage_names(group) or [f"stage {k + 1}" for k in range(met.shape[1])]
+    for k, name in enumerate(names[:met.shape[1]]):
+        ax.plot(x, met[:, k], marker="." if len(x) < 30 else None,
+                label=f"{k + 1}: {name if len(name) <= 32 else name[:31] + '…'}")
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("eval episodes with the stage's condition met")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"{group.name}, stage by stage ({seeds} seed{'s' * (seeds > 1)})", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.16), ncol=2, frameon=False)
+
+
 def plot(task: str, groups: list[Group], out: Path) -> None:
-    fig, ax = plt.subplots(figsize=(6, 4))
+    chain = chain_group(groups)
+    if chain is None:
+        fig, ax = plt.subplots(figsize=(6, 4))
+    else:
+        fig, (ax, stages_ax) = plt.subplots(1, 2, figsize=(12, 4))
+        plot_stages(stages_ax, chain)
     right = 0.0
     learners = [g for g in groups if g.method in LEARNERS]
     for g in sorted(learners, key=lambda g: g.name):

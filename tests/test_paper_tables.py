@@ -4,6 +4,7 @@ first episode at 0.8, plots, and collect from a run without metadata.json (no en
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 
@@ -250,3 +251,42 @@ def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsy
     assert not [ln for ln in text.splitlines() if ln.startswith("| PickPlaceCan | **state**")]
     assert (summary["psl_met"], summary["e2e_below"], summary["e2e_not_below"]) == (1, 1, 0)
     assert summary["psl_not_run"] == len(pt.BUDGET) - 2  # every task but Can and NutRound
+
+
+def test_a_chain_is_read_stage_by_stage(pt, tree):
+    """Multi-stage runs' `stage<k>_met` columns give each stage's share at the last eval every
+    seed with them reached, named by the plan; seeds from before the columns are left out of
+    it, a stage left blank (no condition checked) reads nan, and the plot gains the stages."""
+    plan = [["can", "grasp"], ["bin 1", "place"], ["bread slice", "grasp"], ["bin 4", "place"]]
+    folder = tree / "PickPlaceCanBread" / "psl-state"
+    stages = {1: [(0.2, 0.1, 0.0, 0.0), (0.6, 0.5, 0.1, 0.0), (0.9, 0.8, 0.3, 0.1)],
+              2: [(0.0, 0.0, 0.0, 0.0), (0.2, 0.1, 0.0, 0.0)]}
+    for seed, rows in stages.items():
+        run = folder / f"seed{seed}"
+        run.mkdir(parents=True)
+        lines = ["episode,step,success_rate,return," + ",".join(f"stage{k}_met"
+                                                                 for k in range(1, 5))]
+        lines += [f"{100 * (i + 1)},{10000 * (i + 1)},{met[3]},0.0," + ",".join(map(str, met))
+                  for i, met in enumerate(rows)]
+        (run / "eval.csv").write_text("\n".join(lines) + "\n")
+        (run / "metadata.json").write_text(json.dumps(
+            {**meta("psl", "state", seed, 100 * len(rows), 10000 * len(rows), 1.0),
+             "env_id": "PickPlaceCanBread-v1", "plan": plan}))
+    write_run(folder / "seed3", [(100, 10000, 0.0), (200, 20000, 0.0)])  # no stage columns
+    timeout = tree / "PickPlaceCan" / "psl-state-timeout" / "seed1" / "eval.csv"
+    timeout.write_text("episode,step,success_rate,return,stage1_met,stage2_met\n"
+                       "100,1000,0.1,1.0,,\n")
+
+    pt.main(["--results", str(tree)])
+    text = section((tree / "TABLES.md").read_text(), "Where the chains stall")
+    line = next(ln for ln in text.splitlines() if ln.startswith("| PickPlaceCanBread |"))
+    # Seeds 1 and 2 both reached episode 200: (0.6 + 0.2) / 2, (0.5 + 0.1) / 2, ...
+    assert line == ("| PickPlaceCanBread | psl-state (state) | 2 | 200 | can grasp 0.40 → "
+                    "bin 1 place 0.30 → bread slice grasp 0.05 → bin 4 place 0.00 | 0.00 |")
+    # Two-stage runs without the columns have no row; the timeout run is not a plain one.
+    assert not [ln for ln in text.splitlines() if ln.startswith("| PickPlaceCan |")]
+    run = pt.load(tree)[0][("PickPlaceCan", "psl-state-timeout")].runs[0]
+    assert np.isnan(run.stages).all() and run.stages.shape == (1, 2)
+    group = pt.load(tree)[0][("PickPlaceCanBread", "psl-state")]
+    assert pt.chain_group([group]) is group
+    assert (tree / "plots" / "PickPlaceCanBread.png").read_bytes()[:4] == b"\x89PNG"
