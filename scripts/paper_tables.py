@@ -343,10 +343,11 @@ def stage_curve(group: Group) -> tuple[np.ndarray, np.ndarray, int] | None:
     return x, np.stack([r.stages[[at(r, e) for e in x]] for r in runs]).mean(0), len(runs)
 
 
-def stage_names(group: Group) -> list[str] | None:
-    """`region condition` per stage, from the first seed whose metadata has the plan."""
-    plan = next((r.meta["plan"] for r in group.runs if r.meta.get("plan")), None)
-    return None if plan is None else [f"{region} {condition}" for region, condition in plan]
+def stage_names(group: Group, count: int) -> list[str]:
+    """`region condition` for each of `count` stages, from the first seed whose metadata has
+    the plan; `stage k` without one."""
+    plan = next((r.meta["plan"] for r in group.runs if r.meta.get("plan")), None) or []
+    return [" ".join(plan[k]) if k < len(plan) else f"stage {k + 1}" for k in range(count)]
 
 
 def summarize(group: Group) -> Summary:
@@ -611,8 +612,8 @@ def stage_table(groups: dict[tuple[str, str], Group]) -> list[str]:
             if found is None:
                 continue
             x, met, seeds = found
-            names = stage_names(g) or [f"stage {k + 1}" for k in range(met.shape[1])]
-            chain = " → ".join(f"{n} {fmt(v)}" for n, v in zip(names, met[-1], strict=False))
+            names = stage_names(g, met.shape[1])
+            chain = " → ".join(f"{n} {fmt(v)}" for n, v in zip(names, met[-1], strict=True))
             runs = [r for r in g.runs if r.stages is not None]
             success = float(np.mean([r.success[at(r, x[-1])] for r in runs]))
             lines.append(f"| {task} | {g.name}{' (state)' if g.privileged else ''} | {seeds} | "
@@ -666,15 +667,15 @@ def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]])
 def chain_group(groups: list[Group]) -> Group | None:
     """The plain PSL group whose stage curves a plot shows beside the success curves: of those
     with three stages or more, the one with the most seeds, then the longest."""
-    chains = [g for g in groups if g.method == "psl" and g.plain
-              and (c := stage_curve(g)) is not None and c[1].shape[1] >= 3]
-    return max(chains, key=lambda g: (stage_curve(g)[2], stage_curve(g)[0][-1]), default=None)
+    curves = {g.name: c for g in groups if g.method == "psl" and g.plain
+              and (c := stage_curve(g)) is not None and c[1].shape[1] >= 3}
+    chains = [g for g in groups if g.name in curves]
+    return max(chains, key=lambda g: (curves[g.name][2], curves[g.name][0][-1]), default=None)
 
 
 def plot_stages(ax, group: Group) -> None:
     x, met, seeds = stage_curve(group)
-    names = stage_names(group) or [f"stage {k + 1}" for k in range(met.shape[1])]
-    for k, name in enumerate(names[:met.shape[1]]):
+    for k, name in enumerate(stage_names(group, met.shape[1])):
         ax.plot(x, met[:, k], marker="." if len(x) < 30 else None,
                 label=f"{k + 1}: {name if len(name) <= 32 else name[:31] + '…'}")
     ax.set_xlabel("training episodes")
