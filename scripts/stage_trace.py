@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> dict:
                         help="apart from training's evals (from 10**9) and "
                         "psl_ms.eval's (from 2 * 10**9)")
     parser.add_argument("overrides", nargs="*", help="key=value over the run's own config")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # overrides before or after the options
 
     state, env, agent, frame_stack = load_policy(args.checkpoint, args.overrides)
     if not isinstance(env, PSLEnv):

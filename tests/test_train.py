@@ -120,7 +120,9 @@ def test_local_observations_train_the_state_agent(tmp_path):
 
 def test_stage_trace_reads_a_checkpoint_stage_by_stage(tmp_path, script):
     Workspace(config(tmp_path, "train.episodes=1")).train()
-    got = script("stage_trace").main([str(tmp_path / "checkpoint.pt"), "--episodes", "2"])
+    # An override may follow the options, as the timeout ablation's message suggests.
+    got = script("stage_trace").main([str(tmp_path / "checkpoint.pt"), "--episodes", "2",
+                                      "termination=conditions"])
     assert got["episodes"] == 2 and got["trained_episodes"] == 1
     (first,) = got["stages"]  # Lift: one grasp stage
     assert first["region"] == "red cube" and first["earlier_all_met"] == 2
