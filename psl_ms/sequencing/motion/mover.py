@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -183,7 +184,6 @@ class Mover:
             free = [q for q in sols if self.checker.valid_one(q)]
             if free:
                 return Goal(free[0], None, target, None, None, seen)
-        steps = np.arange(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1)
         back = -target[:3, 2]
         directions = [("backoff", back)]
         if abs(back @ UP) < 0.99:
@@ -204,9 +204,7 @@ class Mover:
                         fallback = "exact_approach" if name == "backoff" else f"exact_{name}"
                         return Goal(pre, q, target, fallback, None, seen)
         for name, direction in directions:
-            for k in steps:
-                shifted = target.copy()
-                shifted[:3, 3] += direction * k * self.cfg.backoff_step
+            for shifted in self._along(target, direction):
                 sols = self._solutions(shifted, q_start, self.cfg.ik_seeds)
                 seen += len(sols)
                 free = [q for q in sols if self.checker.valid_one(q)]
@@ -214,14 +212,20 @@ class Mover:
                     return Goal(free[0], None, shifted, name, None, seen)
         return Goal(failure="goal_in_collision" if seen else "unreachable", ik_solutions=seen)
 
+    def _along(self, target: np.ndarray, direction: np.ndarray) -> Iterator[np.ndarray]:
+        """The TCP target moved along `direction` in `backoff_step` steps, out to
+        `backoff_max`: the shifted goals and the exact approaches' pre-goals."""
+        for k in range(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1):
+            moved = target.copy()
+            moved[:3, 3] += direction * k * self.cfg.backoff_step
+            yield moved
+
     def _exact_pre_goal(self, target: np.ndarray, q: np.ndarray,
                         direction: np.ndarray) -> np.ndarray | None:
         """A configuration the spheres accept, up to `backoff_max` from the TCP target along
         `direction` (IK from `q`, the target's solution, to stay on its branch), whose straight
         stretch to `q` FCL accepts: where an exact approach's last stretch starts."""
-        for k in range(1, int(round(self.cfg.backoff_max / self.cfg.backoff_step)) + 1):
-            pre_target = target.copy()
-            pre_target[:3, 3] += direction * k * self.cfg.backoff_step
+        for pre_target in self._along(target, direction):
             pre = self.ik.solve_one(pre_target, q, self.checker.finger)
             if pre is not None and self.checker.valid_one(pre) \
                     and self.checker.exact_motion_valid(pre, q):
