@@ -328,10 +328,10 @@ def curve(group: Group) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     return x, ys.mean(0), ys.min(0), ys.max(0)
 
 
-def stage_curve(group: Group) -> tuple[np.ndarray, np.ndarray, int] | None:
+def stage_curve(group: Group) -> tuple[np.ndarray, np.ndarray, list[Run]] | None:
     """Seed-mean share of eval episodes in which each plan stage's condition held, over the
     seeds whose eval.csv has the stage columns (older runs have none): the evals every such
-    seed logged up to the last episode all reached, (evals, stages), and the seeds it is over."""
+    seed logged up to the last episode all reached, (evals, stages), and those seeds."""
     runs = [r for r in group.runs if r.stages is not None]
     if not runs or len({r.stages.shape[1] for r in runs}) > 1:
         return None
@@ -340,7 +340,7 @@ def stage_curve(group: Group) -> tuple[np.ndarray, np.ndarray, int] | None:
     if not common:
         return None
     x = np.array(sorted(common))
-    return x, np.stack([r.stages[[at(r, e) for e in x]] for r in runs]).mean(0), len(runs)
+    return x, np.stack([r.stages[[at(r, e) for e in x]] for r in runs]).mean(0), runs
 
 
 def stage_names(group: Group, count: int) -> list[str]:
@@ -611,12 +611,11 @@ def stage_table(groups: dict[tuple[str, str], Group]) -> list[str]:
             found = stage_curve(g)
             if found is None:
                 continue
-            x, met, seeds = found
+            x, met, runs = found
             names = stage_names(g, met.shape[1])
             chain = " → ".join(f"{n} {fmt(v)}" for n, v in zip(names, met[-1], strict=True))
-            runs = [r for r in g.runs if r.stages is not None]
             success = float(np.mean([r.success[at(r, x[-1])] for r in runs]))
-            lines.append(f"| {task} | {g.name}{' (state)' if g.privileged else ''} | {seeds} | "
+            lines.append(f"| {task} | {g.name}{' (state)' if g.privileged else ''} | {len(runs)} | "
                          f"{int(x[-1]):,} | {chain} | {fmt(success)} |")
     if len(lines) == 6:
         lines.append("| (none yet) | | | | | |")
@@ -670,11 +669,13 @@ def chain_group(groups: list[Group]) -> Group | None:
     curves = {g.name: c for g in groups if g.method == "psl" and g.plain
               and (c := stage_curve(g)) is not None and c[1].shape[1] >= 3}
     chains = [g for g in groups if g.name in curves]
-    return max(chains, key=lambda g: (curves[g.name][2], curves[g.name][0][-1]), default=None)
+    return max(chains, key=lambda g: (len(curves[g.name][2]), curves[g.name][0][-1]),
+               default=None)
 
 
 def plot_stages(ax, group: Group) -> None:
-    x, met, seeds = stage_curve(group)
+    x, met, runs = stage_curve(group)
+    seeds = len(runs)
     for k, name in enumerate(stage_names(group, met.shape[1])):
         ax.plot(x, met[:, k], marker="." if len(x) < 30 else None,
                 label=f"{k + 1}: {name if len(name) <= 32 else name[:31] + '…'}")
