@@ -145,9 +145,11 @@ def sigma_token(sigma: float) -> str:
 
 
 RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm",
-                 r"std(\d+)": "noise to 0.1 over {} steps"}
-"""Folder tokens that name an agent recipe other than DrQ-v2's (their label in a cell): such a
-run shares its task's plain cell, a line of its own, rather than leaving the tables."""
+                 r"std(\d+)": "noise to 0.1 over {} steps",
+                 r"reward(dense|sparse)": "{} reward"}
+"""Folder tokens that name a training recipe other than DrQ-v2's on the task's normalized dense
+reward (their label in a cell): such a run shares its task's plain cell, a line of its own,
+rather than leaving the tables."""
 
 
 def parse_variant(suffix: str) -> tuple[float, bool, tuple[str, ...], tuple[str, ...]]:
@@ -764,7 +766,8 @@ def task_of(env: str) -> str:
 def variant_of(config: dict[str, Any] | None) -> str:
     """The folder suffix a run's config.yaml implies: -sigma<σ> (pose noise), -timeout
     (termination=timeout), -h<n> (stage_horizon other than the paper's 25), -hidden<n> (an
-    actor/critic width other than DrQ-v2's), -qln (LayerNorm in the critic's heads)."""
+    actor/critic width other than DrQ-v2's), -qln (LayerNorm in the critic's heads), -std<n>
+    (another exploration schedule), -reward<mode> (a reward_mode other than normalized_dense)."""
     if not config:
         return ""
     tokens = []
@@ -788,6 +791,8 @@ def variant_of(config: dict[str, Any] | None) -> str:
     if schedule is not None and schedule != default_schedule(recipe):
         steps = re.fullmatch(r"linear\([^,]+,[^,]+,\s*(\d+)\)", str(schedule).replace(" ", ""))
         tokens.append(f"std{steps[1]}" if steps else "stdsched")
+    if config.get("reward_mode", "normalized_dense") != "normalized_dense":
+        tokens.append(f"reward{config['reward_mode']}")
     return "".join(f"-{t}" for t in tokens)
 
 

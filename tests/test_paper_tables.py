@@ -210,6 +210,20 @@ def test_an_exploration_schedule_other_than_the_recipes_is_a_variant(pt):
         "hidden 256", "critic LayerNorm", "noise to 0.1 over 100000 steps")
 
 
+def test_a_reward_mode_other_than_normalized_dense_is_a_variant(pt):
+    """The task's normalized reward is the plain folder; `reward_mode=dense` (robosuite's own
+    scale, which the official code trained its multi-object tasks on) is `-rewarddense`, a
+    line of its own in the plain cell."""
+    state = {"obs": "state", "reward_mode": "normalized_dense",
+             "agent": {"hidden_dim": 256, "critic_layernorm": True,
+                       "stddev_schedule": "linear(1.0,0.1,20000)"}}
+    assert pt.variant_of(state) == "-hidden256-qln"
+    state["reward_mode"] = "dense"
+    assert pt.variant_of(state) == "-hidden256-qln-rewarddense"
+    sigma, timeout, recipe, other = pt.parse_variant("-hidden256-qln-rewarddense")
+    assert recipe == ("hidden 256", "critic LayerNorm", "dense reward") and not other
+
+
 def test_a_local_state_run_shares_the_cell_marked_privileged(pt, tree):
     """`obs=local` runs (`psl-local…`) sit beside the state runs, labelled as local state."""
     write_run(tree / "PickPlaceCan" / "psl-local" / "seed1", [(100, 1000, 0.3), (200, 2000, 0.7)],

@@ -22,7 +22,9 @@ conditions: sim          # sim (simulator truth, fast) | vision (from the global
 image_size: 84
 global_size: null        # global RGB-D cameras' pixels (perception); null: the task's own
                          # (its global_camera_size). The policy's global view is resized to image_size
-reward_mode: normalized_dense
+reward_mode: normalized_dense  # | dense | sparse. Normalized, a task with n items or
+                         # elements pays each 1/n; the official code trained robosuite's
+                         # multi-object tasks on their unnormalized scale, which is `dense`
 e2e_horizon: null        # E2E episode length; null: the task's max_episode_steps
 # What a success does to a training episode. continue (the official code's ignore_done): the
 # episode runs to its horizon and a success held keeps its reward coming, so placing is worth
