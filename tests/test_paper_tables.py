@@ -244,6 +244,9 @@ def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsy
               meta("psl", "state", 1, 400, 16000, 0.4))
     write_run(nut / "e2e-state" / "seed1", [(40, 10000, 0.0), (80, 20000, 0.2)],
               meta("e2e", "state", 1, 80, 20000, 0.3))
+    square = tree / "NutAssemblySquare" / "psl-state" / "seed1"
+    write_run(square, [(100, 4000, 0.9), (200, 8000, 0.95), (300, 12000, 1.0), (400, 16000, 0.95)],
+              meta("psl", "state", 1, 400, 16000, 0.4))
     summary = pt.main(["--results", str(tree)])
     capsys.readouterr()
     text = section((tree / "TABLES.md").read_text(), "PSL against the paper's PSL")
@@ -254,6 +257,9 @@ def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsy
     # The paper's NutRound PSL is .98: the last three evals (1.0, 1.0, 1.0) meet it.
     assert line("| NutAssemblyRound |", "psl-state seed 1").endswith(
         "| 1.00 | 400 | 200 ep, ≈0.20 h | **met** |")
+    # 0.95, 1.0, 0.95 is 0.97 to the paper's two decimals, and NutSquare's PSL is .97.
+    assert line("| NutAssemblySquare |", "psl-state seed 1").endswith("| 0.97 | 400 | 100 ep, "
+                                                                     "≈0.10 h | **met** |")
     # Can's seeds are below 1.0 over their last three evals and stopped short of 5,000.
     assert line("| PickPlaceCan |", "seed 2").endswith(
         "| 0.90 | 500 | 300 ep, ≈1.50 h | below (ran 500 of 5,000) |")
@@ -263,8 +269,8 @@ def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsy
     assert line("| NutAssemblyRound | **state**").endswith(
         "| 16.0K | 0.00 | 1.00 | **E2E below** |")
     assert not [ln for ln in text.splitlines() if ln.startswith("| PickPlaceCan | **state**")]
-    assert (summary["psl_met"], summary["e2e_below"], summary["e2e_not_below"]) == (1, 1, 0)
-    assert summary["psl_not_run"] == len(pt.BUDGET) - 2  # every task but Can and NutRound
+    assert (summary["psl_met"], summary["e2e_below"], summary["e2e_not_below"]) == (2, 1, 0)
+    assert summary["psl_not_run"] == len(pt.BUDGET) - 3  # all but Can, NutRound and NutSquare
 
 
 def test_a_chain_is_read_stage_by_stage(pt, tree):
