@@ -1,6 +1,6 @@
 agent:
-  name: drqv2
-  encoder: conv
+  name: drqv2_state
+  encoder: mlp
   device: auto
   lr: 0.0001
   batch_size: 256
@@ -12,13 +12,14 @@ agent:
   num_expl_steps: 2000
   stddev_schedule: linear(1.0,0.1,20000)
   stddev_clip: 0.3
-  aug_pad: 4
+  aug_pad: 0
   channels_last: true
   reuse_cpu_memory: true
-  frame_stack: 3
+  frame_stack: 1
   nstep: 3
   discount: 0.99
   replay_capacity: 750000
+  state_hidden_dim: 256
 sequencer:
   estimates: sim
   motion:
@@ -61,6 +62,8 @@ sequencer:
     handle_inset: 0.018
     place_turn: 1.5707963267948966
     place_turn_min_lever: 0.02
+    tool_gap: 0.02
+    tool_lead_depth: 0.03
     device: cpu
   perception:
     cameras:
@@ -102,6 +105,9 @@ sequencer:
     push:
       distance: 0.05
       direction: null
+      goal: null
+      within: null
+      max_rise: null
     open:
       threshold: 0.3
       joint: revolute
@@ -179,6 +185,7 @@ env: NutAssemblySquare
 seed: 1
 method: psl
 obs: state
+local_radius: 0.2
 plan: reference
 num_envs: 1
 sim_backend: auto
@@ -191,13 +198,14 @@ reward_mode: normalized_dense
 e2e_horizon: null
 after_success: continue
 train:
-  episodes: 10000
+  episodes: 5000
   eval_every: 100
   eval_episodes: 20
+  eval_scenes: fresh
   checkpoint_every: 100
   checkpoint_replay: true
   video: false
   log_every: 1000
   torch_threads: 1
 resume: false
-out_dir: /root/psl-runs/NutAssemblySquare/psl-state-hidden256-qln-squared/seed1
+out_dir: /root/psl-runs/NutAssemblySquare/psl-state-hidden256-qln/seed1
