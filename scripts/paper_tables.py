@@ -223,6 +223,13 @@ class Group:
             return self.obs.startswith("sim")
         return self.obs in STATE_OBS
 
+    @property
+    def privilege_mark(self) -> str:
+        """What a row of runs says after the folder's name: which privileged state it saw."""
+        if not self.privileged:
+            return ""
+        return " (local state)" if self.obs == "local" else " (state)"
+
     def label(self) -> str:
         if self.method == "saycan":
             estimates, mode = self.obs.split("-")
@@ -618,7 +625,7 @@ def stage_table(groups: dict[tuple[str, str], Group]) -> list[str]:
             names = stage_names(g, met.shape[1])
             chain = " → ".join(f"{n} {fmt(v)}" for n, v in zip(names, met[-1], strict=True))
             success = float(np.mean([r.success[at(r, x[-1])] for r in runs]))
-            lines.append(f"| {task} | {g.name}{' (state)' if g.privileged else ''} | {len(runs)} | "
+            lines.append(f"| {task} | {g.name}{g.privilege_mark} | {len(runs)} | "
                          f"{int(x[-1]):,} | {chain} | {fmt(success)} |")
     if len(lines) == 6:
         lines.append("| (none yet) | | | | | |")
@@ -657,7 +664,7 @@ def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]])
                 hours = f"{meta['wall_time_h']:.2f}" if meta.get("wall_time_h") is not None else "?"
             if meta.get("derived"):
                 commit += " (metadata derived)"
-            lines.append(f"| {task} | {name}{' (state)' if g.privileged else ''} | {r.seed} | "
+            lines.append(f"| {task} | {name}{g.privilege_mark} | {r.seed} | "
                          f"{last} | {first} | {eps} | {steps} | {hours} | {commit} | "
                          f"{'yes' if (task, name) in used else 'no'} |")
     if len(lines) == 6:

@@ -310,3 +310,14 @@ def test_a_chain_is_read_stage_by_stage(pt, tree):
     group = pt.load(tree)[0][("PickPlaceCanBread", "psl-state")]
     assert pt.chain_group([group]) is group
     assert (tree / "plots" / "PickPlaceCanBread.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_run_row_names_the_privileged_state_its_observations_were(pt):
+    def group(method, obs):
+        return pt.Group("PickPlaceCan", f"{method}-{obs}", method, obs, 0.0, False, ())
+
+    assert group("psl", "state").privilege_mark == " (state)"
+    assert group("psl", "local").privilege_mark == " (local state)"
+    assert group("psl", "wrist").privilege_mark == ""
+    assert group("saycan", "sim-plan").privilege_mark == " (state)"
+    assert group("saycan", "vision-plan").privilege_mark == ""
