@@ -875,7 +875,12 @@ def derive_metadata(run: Path, config: dict[str, Any] | None, commit: str | None
 
 
 def collect_run(run: Path, root: Path, commit: str | None = None, variant: str | None = None,
-                machine_here: bool = False, tag: str | None = None) -> Path:
+                machine_here: bool = False, tag: str | None = None,
+                replace: bool = False) -> Path:
+    """Copy a run's eval.csv, config.yaml and metadata into its results folder. A run that
+    reached fewer episodes than the one already committed there is refused unless `replace`:
+    a run restarted from scratch (its run root lost with the machine it ran on) would
+    otherwise cut a longer committed curve back without a word."""
     import yaml
 
     config = (yaml.safe_load((run / "config.yaml").read_text())
@@ -904,6 +909,12 @@ def collect_run(run: Path, root: Path, commit: str | None = None, variant: str |
     suffix = variant_of(config) if variant is None else (f"-{variant}" if variant else "")
     suffix += f"-{tag}" if tag else ""
     dest = root / task_of(env) / f"{method}-{obs}{suffix}" / f"seed{seed}"
+    if (dest / "eval.csv").exists() and not replace:
+        held, new = read_eval(dest / "eval.csv")["episode"], read_eval(run / "eval.csv")["episode"]
+        if len(held) and (not len(new) or new[-1] < held[-1]):
+            raise SystemExit(f"{dest} holds a run to {int(held[-1])} episodes and {run} reached "
+                             f"{int(new[-1]) if len(new) else 0}: pass --replace to put the "
+                             "shorter run in its place, or --tag to keep both")
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(run / "eval.csv", dest / "eval.csv")
     if config is not None:
@@ -957,12 +968,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any] | None:
         parser.add_argument("--seed", type=int, default=0, help="SayCan: the --seed it ran with")
         parser.add_argument("--this-machine", action="store_true",
                             help="the run ran here: record this machine where metadata has none")
+        parser.add_argument("--replace", action="store_true",
+                            help="replace a committed run even where it reached more episodes")
         args = parser.parse_args(argv[1:])
         if args.run.is_file():
             collect_saycan(args.run, args.results, args.seed, args.variant, args.tag)
         else:
             collect_run(args.run, args.results, args.commit, args.variant, args.this_machine,
-                        args.tag)
+                        args.tag, args.replace)
         return None
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--results", type=Path, default=RESULTS, help="results root")

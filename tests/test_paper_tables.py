@@ -321,3 +321,24 @@ def test_a_run_row_names_the_privileged_state_its_observations_were(pt):
     assert group("psl", "wrist").privilege_mark == ""
     assert group("saycan", "sim-plan").privilege_mark == " (state)"
     assert group("saycan", "vision-plan").privilege_mark == ""
+
+
+def test_collect_keeps_a_longer_committed_run_unless_told_to_replace_it(pt, tree, tmp_path):
+    """A run restarted from scratch (its checkpoint lost with its machine) lands in the folder
+    of the longer run already committed: collect refuses it, --replace or --tag lets it in, and
+    the same run collected after a further leg goes in as before."""
+    held = tree / "PickPlaceCan" / "psl-state" / "seed1" / "eval.csv"
+    before = held.read_text()
+    run = tmp_path / "psl-runs" / "PickPlaceCan" / "seed1"
+    write_run(run, [(100, 1000, 0.1), (200, 2000, 0.3)], meta("psl", "state", 1, 200, 2000, 0.2))
+    with pytest.raises(SystemExit, match="holds a run to 400 episodes"):
+        pt.main(["collect", str(run), "--results", str(tree)])
+    assert held.read_text() == before
+    pt.main(["collect", str(run), "--results", str(tree), "--tag", "restart"])
+    assert (tree / "PickPlaceCan" / "psl-state-restart" / "seed1" / "eval.csv").exists()
+    pt.main(["collect", str(run), "--results", str(tree), "--replace"])
+    assert held.read_text() == (run / "eval.csv").read_text()
+    with (run / "eval.csv").open("a") as f:  # its next leg
+        f.write("300,3000,0.5,5.0\n")
+    pt.main(["collect", str(run), "--results", str(tree)])
+    assert held.read_text().splitlines()[-1].startswith("300,")
