@@ -337,7 +337,11 @@ def curve(group: Group) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     return x, ys.mean(0), ys.min(0), ys.max(0)
 
 
-def stage_curve(group: Group) -> tuple[np.ndarray, np.ndarray, list[Run]] | None:
+StageCurve = tuple[np.ndarray, np.ndarray, list[Run]]
+"""(evals at, (evals, stages) seed-mean share met, the seeds): `stage_curve`'s answer."""
+
+
+def stage_curve(group: Group) -> StageCurve | None:
     """Seed-mean share of eval episodes in which each plan stage's condition held, over the
     seeds whose eval.csv has the stage columns (older runs have none): the evals every such
     seed logged up to the last episode all reached, (evals, stages), and those seeds."""
@@ -673,18 +677,17 @@ def runs_table(groups: dict[tuple[str, str], Group], used: set[tuple[str, str]])
 
 
 # ----------------------------------------------------------------------------- plots
-def chain_group(groups: list[Group]) -> Group | None:
-    """The plain PSL group whose stage curves a plot shows beside the success curves: of those
-    with three stages or more, the one with the most seeds, then the longest."""
-    curves = {g.name: c for g in groups if g.method == "psl" and g.plain
-              and (c := stage_curve(g)) is not None and c[1].shape[1] >= 3}
-    chains = [g for g in groups if g.name in curves]
-    return max(chains, key=lambda g: (len(curves[g.name][2]), curves[g.name][0][-1]),
-               default=None)
+def chain_group(groups: list[Group]) -> tuple[Group, StageCurve] | None:
+    """The plain PSL group whose stage curves a plot shows beside the success curves, with
+    its stage curve: of those with three stages or more, the one with the most seeds, then
+    the longest."""
+    chains = [(g, c) for g in groups if g.method == "psl" and g.plain
+              and (c := stage_curve(g)) is not None and c[1].shape[1] >= 3]
+    return max(chains, key=lambda gc: (len(gc[1][2]), gc[1][0][-1]), default=None)
 
 
-def plot_stages(ax, group: Group) -> None:
-    x, met, runs = stage_curve(group)
+def plot_stages(ax, group: Group, stages: StageCurve) -> None:
+    x, met, runs = stages
     seeds = len(runs)
     for k, name in enumerate(stage_names(group, met.shape[1])):
         ax.plot(x, met[:, k], marker="." if len(x) < 30 else None,
@@ -702,7 +705,7 @@ def plot(task: str, groups: list[Group], out: Path) -> None:
         fig, ax = plt.subplots(figsize=(6, 4))
     else:
         fig, (ax, stages_ax) = plt.subplots(1, 2, figsize=(12, 4))
-        plot_stages(stages_ax, chain)
+        plot_stages(stages_ax, *chain)
     right = 0.0
     learners = [g for g in groups if g.method in LEARNERS]
     for g in sorted(learners, key=lambda g: g.name):

@@ -308,7 +308,7 @@ def test_a_chain_is_read_stage_by_stage(pt, tree):
     run = pt.load(tree)[0][("PickPlaceCan", "psl-state-timeout")].runs[0]
     assert np.isnan(run.stages).all() and run.stages.shape == (1, 2)
     group = pt.load(tree)[0][("PickPlaceCanBread", "psl-state")]
-    assert pt.chain_group([group]) is group
+    assert pt.chain_group([group])[0] is group
     assert (tree / "plots" / "PickPlaceCanBread.png").read_bytes()[:4] == b"\x89PNG"
 
 
