@@ -49,7 +49,8 @@ from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, behind, lead
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import quaternion_yaw
 
-OPEN, CLOSED = 1.0, -1.0
+OPEN, CLOSED = 1.0, -1.0  # the Panda's gripper command (pd_joint_pos, normalized)
+GRIPPER = 6  # its place in a pd_ee_delta_pose action: after xyz and the rotation vector
 
 
 class SayCan:
@@ -103,7 +104,7 @@ class SayCan:
         action = torch.zeros(7)
         action[:3] = torch.as_tensor(delta, dtype=torch.float32) / self.pos_scale
         action[5] = yaw / self.rot_scale
-        action[6] = self.gripper
+        action[GRIPPER] = self.gripper
         self.env.step(action)
         self.steps += 1
 

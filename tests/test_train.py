@@ -276,3 +276,28 @@ def test_a_csv_log_keeps_the_header_it_was_started_with(tmp_path):
     log.write({"episode": 200, "success_rate": 0.75, "stage1_met": 1.0})
     assert (tmp_path / "eval.csv").read_text().splitlines() == [
         "episode,success_rate", "100,0.5", "200,0.75"]
+
+
+def test_stage_trace_reads_what_the_critic_thinks_of_letting_go_in_a_place(tmp_path, script):
+    """At a place stage's first step the trace sets the critic's Q for the policy's mean action
+    beside its Q for the same action with the hand opened, on the checkpoint's own networks."""
+    Workspace(config(tmp_path, "env=PickPlaceCan", "train.episodes=1")).train()
+    trace = script("stage_trace")
+    got = trace.main([str(tmp_path / "checkpoint.pt"), "--episodes", "1"])
+    grasp, place = got["stages"]
+    assert "q_open_minus_mean" not in grasp and place["condition"] == "place"
+    assert math.isfinite(place["q_open_minus_mean"]) and -1 <= place["grip_at_start"] <= 1
+
+    from psl_ms.eval import load_policy
+
+    _, env, agent, _ = load_policy(str(tmp_path / "checkpoint.pt"))
+    obs, _ = env.reset(seed=0)
+    env.close()
+    action = agent.act(obs, 0, eval_mode=True)
+    gap, grip = trace.release_value(agent, obs, action)
+    opened = action.clone().reshape(1, -1)
+    opened[:, 6] = 1.0
+    with torch.no_grad():
+        q = [torch.min(*agent.critic(agent.encoder(obs), a)) for a in (action.reshape(1, -1),
+                                                                      opened)]
+    assert gap == pytest.approx(float(q[1] - q[0])) and grip == pytest.approx(float(action[0, 6]))
