@@ -198,7 +198,7 @@ reward_mode: normalized_dense
 e2e_horizon: null
 after_success: continue
 train:
-  episodes: 2100
+  episodes: 5000
   eval_every: 100
   eval_episodes: 20
   eval_scenes: fresh
@@ -207,5 +207,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/MWAssembly/psl-state-hidden256-qln-std500000/seed2
