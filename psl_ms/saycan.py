@@ -47,10 +47,7 @@ import torch
 from psl_ms.sequencing.motion.poses import tcp_z_axis
 from psl_ms.sequencing.sequencer import Sequencer, VisionEstimator, behind, leading_point
 from psl_ms.tasks import resolve
-from psl_ms.tasks.base import quaternion_yaw
-
-OPEN, CLOSED = 1.0, -1.0  # the Panda's gripper command (pd_joint_pos, normalized)
-GRIPPER = 6  # its place in a pd_ee_delta_pose action: after xyz and the rotation vector
+from psl_ms.tasks.base import CLOSED, GRIPPER, OPEN, quaternion_yaw
 
 
 class SayCan:

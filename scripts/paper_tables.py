@@ -912,19 +912,21 @@ def collect_run(run: Path, root: Path, commit: str | None = None, variant: str |
     suffix = variant_of(config) if variant is None else (f"-{variant}" if variant else "")
     suffix += f"-{tag}" if tag else ""
     dest = root / task_of(env) / f"{method}-{obs}{suffix}" / f"seed{seed}"
+    evals = read_eval(run / "eval.csv")["episode"]
+    reached = int(evals[-1]) if len(evals) else 0
     if (dest / "eval.csv").exists() and not replace:
-        held, new = read_eval(dest / "eval.csv")["episode"], read_eval(run / "eval.csv")["episode"]
-        if len(held) and (not len(new) or new[-1] < held[-1]):
+        held = read_eval(dest / "eval.csv")["episode"]
+        if len(held) and reached < held[-1]:
             raise SystemExit(f"{dest} holds a run to {int(held[-1])} episodes and {run} reached "
-                             f"{int(new[-1]) if len(new) else 0}: pass --replace to put the "
-                             "shorter run in its place, or --tag to keep both")
+                             f"{reached}: pass --replace to put the shorter run in its place, "
+                             "or --tag to keep both")
     dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(run / "eval.csv", dest / "eval.csv")
     if config is not None:
         shutil.copyfile(run / "config.yaml", dest / "config.yaml")
     (dest / "metadata.json").write_text(json.dumps(meta, indent=1) + "\n")
     print(json.dumps({"collected": str(run), "into": str(dest), "metadata_derived": derived,
-                      "eval_rows": len(read_eval(dest / "eval.csv")["episode"])}))
+                      "eval_rows": len(evals)}))
     return dest
 
 

@@ -33,7 +33,7 @@ import torch
 from psl_ms.agents import FrameStack
 from psl_ms.env import PSLEnv
 from psl_ms.eval import load_policy
-from psl_ms.saycan import GRIPPER, OPEN
+from psl_ms.tasks.base import GRIPPER, OPEN
 
 
 def region_distance(env: PSLEnv, region: str) -> float:

@@ -35,6 +35,9 @@ from mani_skill.utils.structs.pose import Pose
 Entity = Actor | Link
 Plan = tuple[tuple[str, str], ...]
 
+GRIPPER = 6  # the gripper's place in a Panda end-effector action, after xyz and the rotation
+OPEN, CLOSED = 1.0, -1.0  # its command (ManiSkill's normalized pd_joint_pos gripper)
+
 
 def set_hand_turn_per_step(agent: Panda, radians: float) -> None:
     """Make a unit rotation action of the agent's delta end-effector controllers command

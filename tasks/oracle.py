@@ -19,9 +19,7 @@ from mani_skill.utils.geometry.rotation_conversions import (
     quaternion_to_matrix,
 )
 
-from .base import PSLTaskEnv
-
-OPEN, CLOSED = 1.0, -1.0
+from .base import CLOSED, OPEN, PSLTaskEnv
 
 
 def top_down(closing_yaw: float) -> np.ndarray:
