@@ -405,3 +405,43 @@ def test_psl_env_runs_ms10s_ten_stages_in_order():
     assert fired == list(range(10))
     assert bool(success[0]) and bool(task.evaluate()["success"][0])
     psl.close()
+
+
+def test_a_hinge_door_opening_fits_in_one_stage():
+    """The last stage of K-MS-7 (and the seventh of K-MS-10). From the Seq's stage start, in
+    front of the right door's bar, a scripted hand on the policy's actions goes in with the
+    fingers wide open (a saturated policy's gripper, and SayCan's), closes round the bar and
+    pulls along the door's arc: the door opens past its goal's tolerance within 25 steps. The
+    left door's bar is beside it, and must leave the open fingers room."""
+    from psl_ms.env import PSLEnv
+
+    psl = PSLEnv("KitchenMS7", plan=[("hinge cabinet door handle", "open")], obs="state",
+                 sim_backend="physx_cpu", stage_horizon=25)
+    task = psl.task
+    hinge = torch.tensor(task.hinge_cabinet_hinge("right")[:2])
+    try:
+        for seed in (0, 1):
+            psl.reset(seed=seed)
+            bar = task.hinge_handle.pose.p[0]
+            radius = torch.linalg.norm(bar[:2] - hinge)
+            closing, met, steps = 0, False, 0
+            while not met and steps < 25:
+                a = torch.zeros(psl.action_space.shape)
+                tcp = task.agent.tcp_pose.p[0]
+                if closing == 0 and torch.linalg.norm(bar - tcp) > 0.006 and steps < 6:
+                    a[..., :3] = ((bar - tcp) / 0.1 * 1.5).clamp(-1, 1)  # in, wide open
+                    a[..., 6] = 1.0
+                elif closing < 3:
+                    closing, a[..., 6] = closing + 1, -1.0
+                else:  # anticlockwise about the hinge seen from above, keeping the radius
+                    r = tcp[:2] - hinge
+                    tangent = torch.stack([-r[1], r[0]]) / torch.linalg.norm(r)
+                    inward = (radius - torch.linalg.norm(r)) * r / torch.linalg.norm(r)
+                    a[..., :2] = (0.5 * tangent + inward / 0.1).clamp(-1, 1)
+                    a[..., 6] = -1.0
+                _, _, _, _, info = psl.step(a)
+                met, steps = bool(info["condition_met"][0]), steps + 1
+            assert met, (seed, float(task.hinge_joints["right"].qpos[0]))
+            assert float(task.hinge_joints["left"].qpos[0]) > -0.05  # the left door stays shut
+    finally:
+        psl.close()

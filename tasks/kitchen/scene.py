@@ -175,7 +175,11 @@ class KitchenEnv(PSLTaskEnv):
     hinge_limits: ClassVar[dict[str, tuple[float, float]]] = {
         "left": (-1.57, 0.0), "right": (0.0, 1.57)}
     hinge_friction: ClassVar[float] = 0.05
-    hinge_handle_inset: ClassVar[float] = 0.025  # handle from the door's free edge
+    hinge_handle_inset: ClassVar[float] = 0.045
+    """Each handle's axis from its door's free edge. The two doors meet at the cabinet's middle,
+    so their handles stand 2 × inset + 6 mm apart, 9.6 cm. The open Panda hand's fingers reach
+    6.6 cm out from the TCP along the closing axis: with the bars closer, an open hand on the
+    right door's bar (the one D4RL's goal opens) meets the left one and cannot close round it."""
     slide_cabinet_y: ClassVar[tuple[float, float]] = (-0.42, -0.02)
     slide_limits: ClassVar[tuple[float, float]] = (0.0, 0.22)
     slide_friction: ClassVar[float] = 0.5
