@@ -8,9 +8,14 @@ std σ, clipped) for one stage of `stage_horizon` steps from where the Sequencin
 the arm, and counts the episodes in which the first stage's condition fired.
 
     python scripts/stage_exploration.py --env PickPlaceBread PickPlaceCan PickPlaceCereal
+    python scripts/stage_exploration.py --env PickPlaceCan --pose-sigma 0 0.025 0.1  # Table 4
 
-Ends with one JSON line: per env and σ, the episodes and the fraction whose first stage's
-condition held within the stage.
+`--pose-sigma` adds Gaussian noise of that std (m) to each pose estimate the Seq module aims
+by (Table 4's ablation): the stage then starts that far off, and the exploration has that much
+further to go.
+
+Ends with one JSON line: per env, pose σ and exploration std, the fraction of the episodes
+whose first stage's condition held within the stage.
 """
 
 from __future__ import annotations
@@ -52,18 +57,22 @@ def main() -> None:
                              "(1.0 its schedule's start, 0.1 its floor)")
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--pose-sigma", nargs="+", type=float, default=[0.0],
+                        help="N(0, σ) m on the Seq module's pose estimates "
+                             "(sequencer.perception.pose_noise_sigma)")
     args = parser.parse_args()
 
     results, start = {}, time.perf_counter()
     for name in args.env:
-        env = PSLEnv(name, obs="state")
-        results[env.env_id] = {"stage": list(env.plan[0]), "rates": {}}
-        for std in args.std:
-            rate = first_stage_rate(env, std, args.episodes, args.seed)
-            results[env.env_id]["rates"][std] = rate
-            print(f"{env.env_id:28s} {env.plan[0]}  std {std:>7s}: first stage met in "
-                  f"{rate:.3f} of {args.episodes}", flush=True)
-        env.close()
+        for sigma in args.pose_sigma:
+            env = PSLEnv(name, obs="state", sequencer={"perception": {"pose_noise_sigma": sigma}})
+            entry = results.setdefault(env.env_id, {"stage": list(env.plan[0]), "rates": {}})
+            rates = entry["rates"].setdefault(f"{sigma:g}", {})
+            for std in args.std:
+                rates[std] = first_stage_rate(env, std, args.episodes, args.seed)
+                print(f"{env.env_id:28s} {env.plan[0]}  pose σ {sigma:g}  std {std:>7s}: "
+                      f"first stage met in {rates[std]:.3f} of {args.episodes}", flush=True)
+            env.close()
     print(json.dumps({"episodes": args.episodes, "seed": args.seed, "results": results,
                       "seconds": round(time.perf_counter() - start, 1)}))
 
