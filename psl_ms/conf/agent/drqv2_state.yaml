@@ -15,5 +15,8 @@ state_hidden_dim: 256
 hidden_dim: 256
 critic_layernorm: true
 stddev_schedule: linear(1.0,0.1,20000)  # exploration noise down in 20K steps, not 500K
+# DrQ-v2's (and the paper's) linear(1.0,0.1,500000) keeps sampling an open hand long enough
+# for the critic to learn what a release is worth: MW-Assembly's place needs it
+# (BENCHMARKS.md, "MW-Assembly's place is one release away").
 aug_pad: 0
 frame_stack: 1
