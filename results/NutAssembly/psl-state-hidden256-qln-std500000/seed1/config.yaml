@@ -207,5 +207,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/NutAssembly/psl-state-hidden256-qln-std500000/seed1
