@@ -12,7 +12,9 @@ the arm, and counts the episodes in which the first stage's condition fired.
 
 `--pose-sigma` adds Gaussian noise of that std (m) to each pose estimate the Seq module aims
 by (Table 4's ablation): the stage then starts that far off, and the exploration has that much
-further to go.
+further to go. `--std servo` is the other bound: a scripted hand on privileged state (over the
+region's grasp point, down to it, close, lift) from the same starts, for a top-down grasp
+stage. Where it meets the stage and the learner does not, the gap is the learner's.
 
 Ends with one JSON line: per env, pose σ and exploration std, the fraction of the episodes
 whose first stage's condition held within the stage.
@@ -27,18 +29,67 @@ import time
 import torch
 
 from psl_ms.env import PSLEnv
+from psl_ms.tasks.base import CLOSED, GRIPPER, OPEN
+
+
+class Servo:
+    """A top-down grasp on privileged state, one env: centre the TCP over the region's grasp
+    point, go down to it or until blocked (as SayCan's primitive does: a tall box stops the
+    fingers above its centre), close for `close_steps`, then lift. Actions are unit deltas
+    scaled by the arm controller's translation bound and a gain: the hand covers some 40 % of
+    a command within its step."""
+
+    gain, centred, blocked, close_steps = 2.0, 0.008, 0.003, 3
+    """Action gain; TCP within this of the grasp point (m) counts as there; a step down by a
+    command of at least half the bound that moves the TCP less than `blocked` (m) is blocked."""
+
+    def __init__(self, env: PSLEnv):
+        region, condition = env.plan[0]
+        if condition != "grasp" or region in env.task.approach:
+            raise SystemExit(f"--std servo takes a top-down grasp stage, not {env.plan[0]}")
+        self.env, self.region = env, region
+        self.bound = float(env.task.agent.controller.controllers["arm"].config.pos_upper)
+        self.reset()
+
+    def reset(self) -> None:
+        self.closing, self.descending_from = 0, None  # TCP height when a firm step down began
+
+    def action(self) -> torch.Tensor:
+        tcp = self.env.task.agent.tcp_pose.p[0]
+        error = self.env.grasp_point(self.region)[0] - tcp
+        action = torch.zeros(self.env.action_space.shape[-1:])
+        over = error[:2].norm() < 2 * self.centred
+        arrived = over and error[2] > -self.centred
+        blocked = (self.descending_from is not None
+                   and self.descending_from - float(tcp[2]) < self.blocked)
+        if self.closing == 0 and not arrived and not blocked:
+            move = error if over else error * torch.tensor([1.0, 1.0, 0.0])
+            action[:3] = (move / self.bound * self.gain).clamp(-1, 1)
+            self.descending_from = float(tcp[2]) if over and action[2] <= -0.5 else None
+            action[GRIPPER] = OPEN
+            return action.view(1, -1)
+        self.closing += 1
+        action[GRIPPER] = CLOSED
+        if self.closing > self.close_steps:
+            action[2] = 1.0
+        return action.view(1, -1)
 
 
 def first_stage_rate(env: PSLEnv, std: str, episodes: int, seed: int) -> float:
-    """Fraction of `episodes` in which noise of `std` ("uniform" or a float) met the first
-    stage's condition."""
+    """Fraction of `episodes` in which noise of `std` ("uniform" or a float), or the scripted
+    `Servo` ("servo"), met the first stage's condition."""
     generator = torch.Generator().manual_seed(seed)
     shape = (env.num_envs, *env.action_space.shape[-1:])
+    servo = Servo(env) if std == "servo" else None
     met = 0
     for episode in range(episodes):
         env.reset(seed=seed + episode)
+        if servo is not None:
+            servo.reset()
         for _ in range(env.stage_horizon):
-            if std == "uniform":
+            if servo is not None:
+                action = servo.action()
+            elif std == "uniform":
                 action = torch.rand(shape, generator=generator) * 2 - 1
             else:
                 action = (torch.randn(shape, generator=generator) * float(std)).clamp(-1, 1)
@@ -54,7 +105,8 @@ def main() -> None:
     parser.add_argument("--env", nargs="+", default=["PickPlaceBread", "PickPlaceCan"])
     parser.add_argument("--std", nargs="+", default=["uniform", "1.0", "0.5", "0.2"],
                         help="exploration noise: uniform (DrQ-v2's first steps) or a std "
-                             "(1.0 its schedule's start, 0.1 its floor)")
+                             "(1.0 its schedule's start, 0.1 its floor); or servo, a scripted "
+                             "top-down grasp on privileged state")
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--pose-sigma", nargs="+", type=float, default=[0.0],
