@@ -13,8 +13,8 @@ the arm, and counts the episodes in which the first stage's condition fired.
 `--pose-sigma` adds Gaussian noise of that std (m) to each pose estimate the Seq module aims
 by (Table 4's ablation): the stage then starts that far off, and the exploration has that much
 further to go. `--std servo` is the other bound: a scripted hand on privileged state (over the
-region's grasp point, down to it, close, lift) from the same starts, for a top-down grasp
-stage. Where it meets the stage and the learner does not, the gap is the learner's.
+region's grasp point, down to it or until blocked, close, lift) from the same starts, for a
+top-down grasp stage. Where it meets the stage and the learner does not, the gap is the learner's.
 
 Ends with one JSON line: per env, pose σ and exploration std, the fraction of the episodes
 whose first stage's condition held within the stage.
@@ -40,8 +40,9 @@ class Servo:
     a command within its step."""
 
     gain, centred, blocked, close_steps = 2.0, 0.008, 0.003, 3
-    """Action gain; TCP within this of the grasp point (m) counts as there; a step down by a
-    command of at least half the bound that moves the TCP less than `blocked` (m) is blocked."""
+    """Action gain; a TCP within 2 × `centred` (m, across) of the grasp point is over it, and
+    within `centred` above it there; a step down by at least half the bound's command that
+    moves the TCP less than `blocked` (m) is blocked."""
 
     def __init__(self, env: PSLEnv):
         region, condition = env.plan[0]
