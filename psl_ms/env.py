@@ -8,8 +8,10 @@ over the same task and observations: no plan, no sequencing, the task's own hori
 
 Observations for the policy (`obs`): `wrist` (the 84×84 hand camera, the paper's choice),
 `global` (one global view, resized), `both` (channels stacked), `state` (the task's state
-vector; privileged, for fast CPU runs and tests), or `local` (privileged state framed as the
-wrist camera frames the scene: only what is near the hand, relative to it; `TaskView.local`).
+vector; privileged, for fast CPU runs and tests), `state_offsets` (that vector and each label's
+offset from the TCP, as ManiSkill's own tasks give `tcp_to_obj_pos`; `TaskView.offsets`), or
+`local` (privileged state framed as the wrist camera frames the scene: only what is near the
+hand, relative to it; `TaskView.local`).
 """
 
 from __future__ import annotations
@@ -33,10 +35,13 @@ from psl_ms.sequencing.sequencer import Sequencer, looks
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import Plan
 
-OBS_MODES = ("wrist", "global", "both", "state", "local")
-STATE_OBS = ("state", "local")
+OBS_MODES = ("wrist", "global", "both", "state", "state_offsets", "local")
+STATE_OBS = ("state", "state_offsets", "local")
 """The observations that are vectors of privileged state, not pixels."""
 GLOBAL_CAMERAS = ("global_left", "global_right")
+OFFSET_UNIT = 0.05
+"""m: `obs=state_offsets` gives each label's offset from the TCP in this unit, so the few
+centimetres a stage starts off are of order one (`TaskView.offsets`)."""
 LOCAL_HAND, LOCAL_PER_LABEL = 7, 8
 """`obs=local`'s widths: the hand (height, quaternion, two fingers); per label (in view, offset,
 quaternion)."""
@@ -88,7 +93,8 @@ class TaskView:
         if global_size is not None:  # None: the task's own (its global_camera_size)
             cams |= {c: dict(width=global_size, height=global_size) for c in GLOBAL_CAMERAS}
         self.task_env = gym.make(
-            self.env_id, num_envs=num_envs, obs_mode="state" if obs == "state" else "none",
+            self.env_id, num_envs=num_envs,
+            obs_mode="state" if obs in ("state", "state_offsets") else "none",
             reward_mode=reward_mode, sim_backend=sim_backend,
             render_backend=render_backend if pixels else "none", sensor_configs=cams,
             max_episode_steps=None, render_mode="rgb_array" if record_dir else None)
@@ -134,6 +140,9 @@ class TaskView:
     def _frame_shape(self) -> tuple[int, ...]:
         if self.obs_mode == "state":
             return tuple(self.task.single_observation_space.shape)
+        if self.obs_mode == "state_offsets":
+            (width,) = self.task.single_observation_space.shape
+            return (width + 3 * len(self.task.vocabulary),)
         if self.obs_mode == "local":
             return (LOCAL_HAND + LOCAL_PER_LABEL * len(self.task.vocabulary),)
         channels = 6 if self.obs_mode == "both" else 3
@@ -142,11 +151,12 @@ class TaskView:
     def observe(self, task_obs: torch.Tensor | None = None) -> torch.Tensor:
         """The policy's observation of every env: (B, *frame_shape). `task_obs` is the task's
         own state observation of this instant, when the caller has it."""
-        if self.obs_mode == "state":
+        if self.obs_mode in ("state", "state_offsets"):
             if task_obs is None:  # after sequencing; evaluate() only if the obs needs its info
                 task_obs = self.task.get_obs(None if getattr(self.task, "obs_reads_info", True)
                                              else {})
-            return task_obs.to(self.device)
+            task_obs = task_obs.to(self.device)
+            return task_obs if self.obs_mode == "state" else self.offsets(task_obs)
         if self.obs_mode == "local":
             return self.local()
         names = {"wrist": ["hand_camera"], "global": ["global_left"],
@@ -159,6 +169,19 @@ class TaskView:
         """(B, 3): where a grasp of `label` closes, its grasp site or else its centre."""
         site = self.task.grasp_site(label)
         return self.task.object_pose(label).p if site is None else site
+
+    def offsets(self, task_obs: torch.Tensor) -> torch.Tensor:
+        """`obs=state_offsets` (B, state + 3 × labels): the task's state, then each label's
+        (sorted) offset from the TCP to its grasp point, in units of `OFFSET_UNIT`. The state
+        holds the same positions in the world frame, but a stage whose Seq start is off
+        (Table 4's noisy poses) turns on their difference, a few centimetres, which a wrist
+        camera shows as tens of pixels. In metres beside joint angles of order one, an
+        MLP's first layer barely sees it: given in metres, the offsets did not help at all
+        (BENCHMARKS.md)."""
+        tcp = self.task.agent.tcp_pose.p
+        offsets = [(self.grasp_point(label) - tcp) / OFFSET_UNIT
+                   for label in sorted(self.task.vocabulary)]
+        return torch.cat([task_obs, *(o.to(self.device) for o in offsets)], dim=-1)
 
     def local(self) -> torch.Tensor:
         """`obs=local` (B, 7 + 8 × labels): the state a wrist camera shows. The hand's height,

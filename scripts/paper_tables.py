@@ -49,10 +49,12 @@ RESULTS = ROOT / "results"
 THRESHOLD = 0.8
 NOT_RUN = "not run"
 NOT_IMPLEMENTED = "—"
-PIXEL_FIRST = {"psl": ("wrist", "both", "global", "local", "state"),
-               "e2e": ("global", "both", "wrist", "local", "state")}
-STATE_OBS = {"state": "**state**", "local": "**local state**"}
-"""The privileged observations, as a cell names them (`local`: the state near the hand)."""
+PIXEL_FIRST = {"psl": ("wrist", "both", "global", "local", "state_offsets", "state"),
+               "e2e": ("global", "both", "wrist", "local", "state_offsets", "state")}
+STATE_OBS = {"state": "**state**", "state_offsets": "**state + TCP offsets**",
+             "local": "**local state**"}
+"""The privileged observations, as a cell names them (`state_offsets`: with each label's
+offset from the TCP; `local`: the state near the hand)."""
 LEARNERS = ("psl", "e2e")
 DRQV2_HIDDEN = 1024
 """DrQ-v2's actor/critic width, the paper's; runs with another are shown with theirs."""
@@ -136,7 +138,7 @@ def paper_mean(text: str) -> float:
 
 
 # ----------------------------------------------------------------------------- results
-GROUP = re.compile(r"^(psl|e2e)-(state|local|wrist|global|both)((?:-[A-Za-z0-9.]+)*)$")
+GROUP = re.compile(rf"^(psl|e2e)-({'|'.join(PIXEL_FIRST['psl'])})((?:-[A-Za-z0-9.]+)*)$")
 SAYCAN_GROUP = re.compile(r"^saycan-(vision|sim)-(plan|teleport)((?:-[A-Za-z0-9.]+)*)$")
 
 
@@ -228,7 +230,8 @@ class Group:
         """What a row of runs says after the folder's name: which privileged state it saw."""
         if not self.privileged:
             return ""
-        return " (local state)" if self.obs == "local" else " (state)"
+        return {"local": " (local state)", "state_offsets": " (state + TCP offsets)"}.get(
+            self.obs, " (state)")
 
     def label(self) -> str:
         if self.method == "saycan":
@@ -450,8 +453,9 @@ class Tables:
         out = [f"## {title}", "", f"Paper: {source}.", "", *lines, ""]
         if self.privileged:
             out += ["**psl-ms cells marked `state` are from privileged simulator state "
-                    "(observations, or SayCan's pose estimates; `local state`: the part of it "
-                    "near the hand, relative to it); the paper's are from pixels.**",
+                    "(observations, or SayCan's pose estimates; `state + TCP offsets`: with "
+                    "each object's offset from the hand; `local state`: the part of it near "
+                    "the hand, relative to it); the paper's are from pixels.**",
                     ""]
         out += [f"- {n}" for n in notes]
         return out + ([""] if notes else [])
@@ -798,7 +802,7 @@ def variant_of(config: dict[str, Any] | None) -> str:
     schedule = agent.get("stddev_schedule")
     # The state recipe's schedule for state vectors (what `agent=drqv2_state` sets; its
     # config.yaml keeps drqv2's name and encoder), DrQ-v2's for pixels
-    recipe = "drqv2_state" if config.get("obs") in ("state", "local") else "drqv2"
+    recipe = "drqv2_state" if config.get("obs") in STATE_OBS else "drqv2"
     if schedule is not None and schedule != default_schedule(recipe):
         steps = re.fullmatch(r"linear\([^,]+,[^,]+,\s*(\d+)\)", str(schedule).replace(" ", ""))
         tokens.append(f"std{steps[1]}" if steps else "stdsched")

@@ -225,14 +225,20 @@ def test_a_reward_mode_other_than_normalized_dense_is_a_variant(pt):
 
 
 def test_a_local_state_run_shares_the_cell_marked_privileged(pt, tree):
-    """`obs=local` runs (`psl-local…`) sit beside the state runs, labelled as local state."""
+    """`obs=local` and `obs=state_offsets` runs (`psl-local…`, `psl-state_offsets…`) sit beside
+    the state runs, each labelled with what it saw."""
     write_run(tree / "PickPlaceCan" / "psl-local" / "seed1", [(100, 1000, 0.3), (200, 2000, 0.7)],
               meta("psl", "local", 1, 200, 2000, 0.5))
     pt.main(["--results", str(tree)])
     t1 = section((tree / "TABLES.md").read_text(), "Table 1")
-    local, state = row(t1, "**PSL** (psl-ms)")[list(pt.TABLE1_COLS).index("RS-Can")].split("<br>")
-    assert local.startswith("0.70 @ 200 ep, 2.0K steps (**local state**)")
-    assert state.startswith("0.95 ± 0.05 @ 400 ep")
+    write_run(tree / "PickPlaceCan" / "psl-state_offsets" / "seed1",
+              [(100, 1000, 0.4), (200, 2000, 0.6)], meta("psl", "state_offsets", 1, 200, 2000, 0.5))
+    pt.main(["--results", str(tree)])
+    t1 = section((tree / "TABLES.md").read_text(), "Table 1")
+    cell = row(t1, "**PSL** (psl-ms)")[list(pt.TABLE1_COLS).index("RS-Can")].split("<br>")
+    assert cell[0].startswith("0.70 @ 200 ep, 2.0K steps (**local state**)")
+    assert cell[1].startswith("0.60 @ 200 ep, 2.0K steps (**state + TCP offsets**)")
+    assert cell[2].startswith("0.95 ± 0.05 @ 400 ep")
 
 
 def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsys):
@@ -318,6 +324,7 @@ def test_a_run_row_names_the_privileged_state_its_observations_were(pt):
 
     assert group("psl", "state").privilege_mark == " (state)"
     assert group("psl", "local").privilege_mark == " (local state)"
+    assert group("psl", "state_offsets").privilege_mark == " (state + TCP offsets)"
     assert group("psl", "wrist").privilege_mark == ""
     assert group("saycan", "sim-plan").privilege_mark == " (state)"
     assert group("saycan", "vision-plan").privilege_mark == ""

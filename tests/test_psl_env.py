@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from psl_ms.env import E2EEnv, PSLEnv, runs_alike
+from psl_ms.env import OFFSET_UNIT, E2EEnv, PSLEnv, runs_alike
 
 FAST = dict(obs="state", conditions="sim")
 
@@ -320,6 +320,32 @@ def test_local_observation_shows_what_is_near_the_hand_and_nothing_else():
         peg = task.peg_position("silver_nut")
         silver.set_pose(Pose.create_from_pq(peg + torch.tensor([0.0, 0.0, 0.02]), silver.pose.q))
         assert torch.linalg.norm(silver.pose.p - lying) > 0.1  # what `obs=state` would show
+        assert torch.equal(env.observe(), obs)
+    finally:
+        env.close()
+
+
+def test_state_offsets_add_each_labels_offset_from_the_hand_to_the_state():
+    """`obs=state_offsets`: the task's own state, then, per label (sorted), its grasp point
+    less the TCP, in units of `OFFSET_UNIT`. From a Seq start aimed by noisy poses (Table 4)
+    the can's offset is the error the policy must correct, which `obs=state` shows only as two
+    world positions."""
+    env = PSLEnv("PickPlaceCan", obs="state_offsets", conditions="sim",
+                 sequencer={"perception": {"pose_noise_sigma": 0.025}})
+    try:
+        obs, _ = env.reset(seed=3)
+        task = env.task
+        labels = sorted(task.vocabulary)
+        (width,) = task.single_observation_space.shape
+        assert obs.shape == (1, *env.frame_shape) == (1, width + 3 * len(labels))
+        assert torch.equal(obs[:, :width], task.get_obs({}))
+        offsets = obs[0, width:].view(len(labels), 3)
+        for label, offset in zip(labels, offsets, strict=True):
+            assert torch.allclose(offset * OFFSET_UNIT, env.grasp_point(label)[0] - tcp(env),
+                                  atol=1e-6)
+        can = offsets[labels.index("can")] * OFFSET_UNIT
+        # a teleport to 8 cm over a noisy estimate: not over the can
+        assert torch.linalg.norm(can - torch.tensor([0.0, 0.0, -task.grasp_offset])) > 0.01
         assert torch.equal(env.observe(), obs)
     finally:
         env.close()

@@ -107,13 +107,18 @@ def test_non_finite_loss_stops_with_a_checkpoint(tmp_path):
     workspace.env.close()
 
 
-def test_local_observations_train_the_state_agent(tmp_path):
-    """`obs=local` is a state vector: the MLP encoder, no augmentation, no frame stack."""
-    workspace = Workspace(config(tmp_path, "obs=local", "train.episodes=2"))
+@pytest.mark.parametrize("obs", ["local", "state_offsets"])
+def test_local_and_offset_observations_train_the_state_agent(tmp_path, obs):
+    """`obs=local` and `obs=state_offsets` are state vectors: the MLP encoder, no
+    augmentation, no frame stack."""
+    workspace = Workspace(config(tmp_path, f"obs={obs}", "train.episodes=2"))
     workspace.train()
-    labels = len(workspace.env.task.vocabulary)
-    assert workspace.env.frame_shape == (7 + 8 * labels,)
-    assert workspace.replay.sample(2)[0].shape == (2, 7 + 8 * labels)
+    task = workspace.env.task
+    labels = len(task.vocabulary)
+    width = (7 + 8 * labels if obs == "local"
+             else task.single_observation_space.shape[0] + 3 * labels)
+    assert workspace.env.frame_shape == (width,)
+    assert workspace.replay.sample(2)[0].shape == (2, width)
     assert workspace.frame_stack == 1
     workspace.env.close()
 
