@@ -9,9 +9,9 @@ over the same task and observations: no plan, no sequencing, the task's own hori
 Observations for the policy (`obs`): `wrist` (the 84×84 hand camera, the paper's choice),
 `global` (one global view, resized), `both` (channels stacked), `state` (the task's state
 vector; privileged, for fast CPU runs and tests), `state_offsets` (that vector and each label's
-offset from the TCP, as ManiSkill's own tasks give `tcp_to_obj_pos`; `TaskView.offsets`), or
-`local` (privileged state framed as the wrist camera frames the scene: only what is near the
-hand, relative to it; `TaskView.local`).
+offset from the TCP in 5 cm units, as ManiSkill's own tasks give `tcp_to_obj_pos`;
+`TaskView.offsets`), or `local` (privileged state framed as the wrist camera frames the scene:
+only what is near the hand, relative to it; `TaskView.local`).
 """
 
 from __future__ import annotations
@@ -175,9 +175,8 @@ class TaskView:
         (sorted) offset from the TCP to its grasp point, in units of `OFFSET_UNIT`. The state
         holds the same positions in the world frame, but a stage whose Seq start is off
         (Table 4's noisy poses) turns on their difference, a few centimetres, which a wrist
-        camera shows as tens of pixels. In metres beside joint angles of order one, an
-        MLP's first layer barely sees it: given in metres, the offsets did not help at all
-        (BENCHMARKS.md)."""
+        camera shows as tens of pixels. In metres, beside joint angles of order one, an MLP's
+        first layer barely sees them: given so, they did not help at all (BENCHMARKS.md)."""
         tcp = self.task.agent.tcp_pose.p
         offsets = [(self.grasp_point(label) - tcp) / OFFSET_UNIT
                    for label in sorted(self.task.vocabulary)]
