@@ -84,6 +84,7 @@ def first_stage_rate(env: PSLEnv, std: str, episodes: int, seed: int) -> float:
     servo = Servo(env) if std == "servo" else None
     met = 0
     for episode in range(episodes):
+        torch.manual_seed(seed + episode)  # the Seq's pose noise draws from torch's global RNG
         env.reset(seed=seed + episode)
         if servo is not None:
             servo.reset()

@@ -333,6 +333,7 @@ def test_state_offsets_add_each_labels_offset_from_the_hand_to_the_state():
     env = PSLEnv("PickPlaceCan", obs="state_offsets", conditions="sim",
                  sequencer={"perception": {"pose_noise_sigma": 0.025}})
     try:
+        torch.manual_seed(0)  # the Seq's pose noise draws from torch's global generator
         obs, _ = env.reset(seed=3)
         task = env.task
         labels = sorted(task.vocabulary)
