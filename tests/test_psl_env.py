@@ -331,9 +331,8 @@ def test_state_offsets_add_each_labels_offset_from_the_hand_to_the_state():
     the can's offset is the error the policy must correct, which `obs=state` shows only as two
     world positions."""
     env = PSLEnv("PickPlaceCan", obs="state_offsets", conditions="sim",
-                 sequencer={"perception": {"pose_noise_sigma": 0.025}})
+                 sequencer={"perception": {"pose_noise_sigma": 0.025, "noise_seed": 0}})
     try:
-        torch.manual_seed(0)  # the Seq's pose noise draws from torch's global generator
         obs, _ = env.reset(seed=3)
         task = env.task
         labels = sorted(task.vocabulary)
@@ -348,6 +347,25 @@ def test_state_offsets_add_each_labels_offset_from_the_hand_to_the_state():
         # a teleport to 8 cm over a noisy estimate: not over the can
         assert torch.linalg.norm(can - torch.tensor([0.0, 0.0, -task.grasp_offset])) > 0.01
         assert torch.equal(env.observe(), obs)
+    finally:
+        env.close()
+
+
+def test_sim_estimates_noise_repeats_under_its_seed():
+    """`perception.noise_seed` seeds the sim estimator's noise as it does the Perceiver's,
+    whatever else drew from torch's global generator before."""
+    from psl_ms.sequencing.sequencer import SimEstimator
+
+    env = PSLEnv("PickPlaceCan", plan=[("can", "grasp")], **FAST)
+    try:
+        env.reset(seed=0)
+        exact = SimEstimator(env.task).estimate("can").position
+        shifts = []
+        for seed in (7, 7, 8):
+            torch.rand(5)
+            shifts.append(SimEstimator(env.task, 0.025, seed).estimate("can").position - exact)
+        assert torch.equal(shifts[0], shifts[1]) and not torch.equal(shifts[0], shifts[2])
+        assert 0 < float(shifts[0].norm()) < 0.2
     finally:
         env.close()
 

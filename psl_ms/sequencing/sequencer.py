@@ -131,10 +131,15 @@ def visible_centre(entity, floor: float = 0.0) -> torch.Tensor:
 class SimEstimator:
     """Privileged estimates straight from the simulator, with optional Gaussian noise: the
     centre of the object's collision box above the table (on the GPU sim, where PhysX boxes are
-    not kept on the host, the object's frame origin)."""
+    not kept on the host, the object's frame origin). The noise comes from a generator seeded
+    with `noise_seed`, as the Perceiver's does, or with none from torch's global one (which
+    training seeds)."""
 
-    def __init__(self, task: PSLTaskEnv, pose_noise_sigma: float = 0.0):
+    def __init__(self, task: PSLTaskEnv, pose_noise_sigma: float = 0.0,
+                 noise_seed: int | None = None):
         self.task, self.sigma = task, pose_noise_sigma
+        self.generator = (None if noise_seed is None
+                          else torch.Generator().manual_seed(noise_seed))
 
     def estimate(self, label: str, part: str = "centre") -> Estimate:
         """`part="handle"`: grasp at the task's grasp site for the label, where it has one, and
@@ -148,7 +153,9 @@ class SimEstimator:
             position = visible_centre(entity).to(device)
         grasp = position if site is None else site.to(device).float()
         if self.sigma > 0:
-            shift = self.sigma * torch.randn_like(position)
+            shift = self.sigma * (torch.randn_like(position) if self.generator is None else
+                                  torch.randn(position.shape, generator=self.generator)
+                                  .to(position))
             position, grasp = position + shift, grasp + shift
         yaw = quaternion_yaw(entity.pose.q).to(device)
         return Estimate(position, yaw, torch.ones(len(position), device=device), grasp)
@@ -214,7 +221,7 @@ class Sequencer:
             self.perceiver = Perceiver(perception, task.device)
         noise = perception.pose_noise_sigma
         self.estimator = (VisionEstimator(task, self.perceiver) if estimates == "vision"
-                          else SimEstimator(task, noise))
+                          else SimEstimator(task, noise, perception.noise_seed))
         self.mover: TeleportMover | PlannedMover = (
             PlannedMover(task, self.motion, VisionEstimator(task, self.perceiver).scene)
             if self.mode == "plan" else TeleportMover(task, self.motion))

@@ -59,7 +59,8 @@ perception:
   position_estimator: bbox     # bbox (centre of the points' 2–98 % box) | mean (the paper's;
                                # leans 1–3 cm towards the cameras: scripts/eval_perception.py)
   pose_noise_sigma: 0.0        # paper Table 4 ablation: N(0, σ) added to each position estimate
-  noise_seed: null
+  noise_seed: null             # seeds that noise (sim or vision estimates); null: the sim's
+                               # draws from torch's global generator, which training seeds
   max_depth: 10.0
   segmentation:
     backend: sim               # sim (ManiSkill ids) | model (text-prompted, local weights)
