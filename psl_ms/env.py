@@ -38,6 +38,8 @@ from psl_ms.tasks.base import Plan
 OBS_MODES = ("wrist", "global", "both", "state", "state_offsets", "local")
 STATE_OBS = ("state", "state_offsets", "local")
 """The observations that are vectors of privileged state, not pixels."""
+TASK_STATE_OBS = ("state", "state_offsets")
+"""Those that start from the task's own state vector (ManiSkill's `obs_mode="state"`)."""
 GLOBAL_CAMERAS = ("global_left", "global_right")
 OFFSET_UNIT = 0.05
 """m: `obs=state_offsets` gives each label's offset from the TCP in this unit, so the few
@@ -94,7 +96,7 @@ class TaskView:
             cams |= {c: dict(width=global_size, height=global_size) for c in GLOBAL_CAMERAS}
         self.task_env = gym.make(
             self.env_id, num_envs=num_envs,
-            obs_mode="state" if obs in ("state", "state_offsets") else "none",
+            obs_mode="state" if obs in TASK_STATE_OBS else "none",
             reward_mode=reward_mode, sim_backend=sim_backend,
             render_backend=render_backend if pixels else "none", sensor_configs=cams,
             max_episode_steps=None, render_mode="rgb_array" if record_dir else None)
@@ -151,7 +153,7 @@ class TaskView:
     def observe(self, task_obs: torch.Tensor | None = None) -> torch.Tensor:
         """The policy's observation of every env: (B, *frame_shape). `task_obs` is the task's
         own state observation of this instant, when the caller has it."""
-        if self.obs_mode in ("state", "state_offsets"):
+        if self.obs_mode in TASK_STATE_OBS:
             if task_obs is None:  # after sequencing; evaluate() only if the obs needs its info
                 task_obs = self.task.get_obs(None if getattr(self.task, "obs_reads_info", True)
                                              else {})

@@ -224,13 +224,11 @@ def test_a_reward_mode_other_than_normalized_dense_is_a_variant(pt):
     assert recipe == ("hidden 256", "critic LayerNorm", "dense reward") and not other
 
 
-def test_a_local_state_run_shares_the_cell_marked_privileged(pt, tree):
+def test_local_and_offset_state_runs_share_the_cell_marked_privileged(pt, tree):
     """`obs=local` and `obs=state_offsets` runs (`psl-local…`, `psl-state_offsets…`) sit beside
     the state runs, each labelled with what it saw."""
     write_run(tree / "PickPlaceCan" / "psl-local" / "seed1", [(100, 1000, 0.3), (200, 2000, 0.7)],
               meta("psl", "local", 1, 200, 2000, 0.5))
-    pt.main(["--results", str(tree)])
-    t1 = section((tree / "TABLES.md").read_text(), "Table 1")
     write_run(tree / "PickPlaceCan" / "psl-state_offsets" / "seed1",
               [(100, 1000, 0.4), (200, 2000, 0.6)], meta("psl", "state_offsets", 1, 200, 2000, 0.5))
     pt.main(["--results", str(tree)])
