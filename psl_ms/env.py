@@ -11,7 +11,7 @@ Observations for the policy (`obs`): `wrist` (the 84×84 hand camera, the paper'
 vector; privileged, for fast CPU runs and tests), `state_offsets` (that vector and each label's
 offset from the TCP in 5 cm units, as ManiSkill's own tasks give `tcp_to_obj_pos`;
 `TaskView.offsets`), or `local` (privileged state framed as the wrist camera frames the scene:
-only what is near the hand, relative to it; `TaskView.local`).
+only what is near the hand, relative to it, in the same units; `TaskView.local`).
 """
 
 from __future__ import annotations
@@ -42,8 +42,8 @@ TASK_STATE_OBS = ("state", "state_offsets")
 """Those that start from the task's own state vector (ManiSkill's `obs_mode="state"`)."""
 GLOBAL_CAMERAS = ("global_left", "global_right")
 OFFSET_UNIT = 0.05
-"""m: `obs=state_offsets` gives each label's offset from the TCP in this unit, so the few
-centimetres a stage starts off are of order one (`TaskView.offsets`)."""
+"""m: `obs=state_offsets` and `obs=local` give lengths from the TCP in this unit, so the few
+centimetres a stage starts off are of order one (`TaskView.offsets`, `TaskView.local`)."""
 LOCAL_HAND, LOCAL_PER_LABEL = 7, 8
 """`obs=local`'s widths: the hand (height, quaternion, two fingers); per label (in view, offset,
 quaternion)."""
@@ -188,18 +188,20 @@ class TaskView:
         """`obs=local` (B, 7 + 8 × labels): the state a wrist camera shows. The hand's height,
         orientation and finger opening; then, per label (sorted), whether it is within
         `local_radius` of the TCP and, where it is, its offset from the TCP (to its grasp site,
-        where it has one) and its orientation; zeros where it is not. The task's `state` holds
-        every object's absolute pose, so a policy from it sees the whole scene at every stage:
-        a nut already on its peg across the table makes grasping the next nut look unlike
-        grasping the first, which a wrist camera over the next nut never shows."""
+        where it has one) and its orientation; zeros where it is not. Lengths are in units of
+        `OFFSET_UNIT`, as `offsets`' are. The task's `state` holds every object's absolute
+        pose, so a policy from it sees the whole scene at every stage: a nut already on its peg
+        across the table makes grasping the next nut look unlike grasping the first, which a
+        wrist camera over the next nut never shows."""
         task = self.task
         tcp = task.agent.tcp_pose
-        parts = [tcp.p[:, 2:], tcp.q, task.agent.robot.get_qpos()[:, -2:]]
+        parts = [tcp.p[:, 2:] / OFFSET_UNIT, tcp.q,
+                 task.agent.robot.get_qpos()[:, -2:] / OFFSET_UNIT]
         for label in sorted(task.vocabulary):
             pose = task.object_pose(label)
             offset = self.grasp_point(label) - tcp.p
             near = (torch.linalg.norm(offset, dim=-1, keepdim=True) < self.local_radius).float()
-            parts += [near, offset * near, pose.q * near]
+            parts += [near, offset * near / OFFSET_UNIT, pose.q * near]
         return torch.cat(parts, dim=-1).to(self.device)
 
     def _resize(self, rgb: torch.Tensor) -> torch.Tensor:

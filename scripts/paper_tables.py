@@ -148,10 +148,12 @@ def sigma_token(sigma: float) -> str:
 
 RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm",
                  r"std(\d+)": "noise to 0.1 over {} steps",
-                 r"reward(dense|sparse)": "{} reward"}
+                 r"reward(dense|sparse)": "{} reward",
+                 r"metres": "offsets in m"}
 """Folder tokens that name a training recipe other than DrQ-v2's on the task's normalized dense
 reward (their label in a cell): such a run shares its task's plain cell, a line of its own,
-rather than leaving the tables."""
+rather than leaving the tables. `metres`: an `obs=local` run from before its lengths were given
+in 5 cm units (`psl_ms.env.OFFSET_UNIT`)."""
 
 
 def parse_variant(suffix: str) -> tuple[float, bool, tuple[str, ...], tuple[str, ...]]:

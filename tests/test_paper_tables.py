@@ -239,6 +239,20 @@ def test_local_and_offset_state_runs_share_the_cell_marked_privileged(pt, tree):
     assert cell[2].startswith("0.95 ± 0.05 @ 400 ep")
 
 
+def test_local_runs_from_before_its_5cm_units_say_so(pt, tree):
+    """`obs=local` gave its lengths in metres until they took `OFFSET_UNIT`; those runs'
+    folders end `-metres` and keep a line of their own in the plain cell."""
+    write_run(tree / "PickPlaceCan" / "psl-local-metres" / "seed1",
+              [(100, 1000, 0.1), (200, 2000, 0.2)], meta("psl", "local", 1, 200, 2000, 0.5))
+    write_run(tree / "PickPlaceCan" / "psl-local" / "seed1", [(100, 1000, 0.3), (200, 2000, 0.7)],
+              meta("psl", "local", 1, 200, 2000, 0.5))
+    pt.main(["--results", str(tree)])
+    t1 = section((tree / "TABLES.md").read_text(), "Table 1")
+    cell = row(t1, "**PSL** (psl-ms)")[list(pt.TABLE1_COLS).index("RS-Can")].split("<br>")
+    assert cell[0].startswith("0.70 @ 200 ep, 2.0K steps (**local state**)")
+    assert cell[1].startswith("0.20 @ 200 ep, 2.0K steps (**local state**, offsets in m)")
+
+
 def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsys):
     """PSL stands by its last three evals within the budget against the paper's PSL mean; E2E
     is read against PSL at the last eval each logged within the env steps both reached."""

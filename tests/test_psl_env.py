@@ -295,7 +295,8 @@ def test_wrist_observation_is_an_84px_uint8_frame():
 
 def test_local_observation_shows_what_is_near_the_hand_and_nothing_else():
     """`obs=local`: grasping the gold nut looks the same whether the silver nut lies on the
-    table or sits on its peg across it, as it does through the wrist camera."""
+    table or sits on its peg across it, as it does through the wrist camera. Lengths are in
+    `OFFSET_UNIT`s."""
     from mani_skill.utils.structs.pose import Pose
 
     env = PSLEnv("NutAssembly", plan=[("gold nut", "grasp")], obs="local", conditions="sim")
@@ -304,12 +305,15 @@ def test_local_observation_shows_what_is_near_the_hand_and_nothing_else():
         task = env.task
         assert obs.shape == (1, *env.frame_shape) == (1, 7 + 8 * 4)
         hand = tcp(env)
-        assert obs[0, 0] == pytest.approx(float(hand[2]))
+        assert obs[0, 0] == pytest.approx(float(hand[2]) / OFFSET_UNIT)
+        fingers = task.agent.robot.get_qpos()[0, -2:] / OFFSET_UNIT
+        assert torch.allclose(obs[0, 5:7], fingers, atol=1e-5)
         labels = sorted(task.vocabulary)  # gold nut, gold peg, silver nut, silver peg
         per = obs[0, 7:].view(len(labels), 8)
         gold = per[labels.index("gold nut")]
         assert gold[0] == 1
-        assert torch.allclose(gold[1:4], task.grasp_site("gold nut")[0] - hand, atol=1e-5)
+        offset = (task.grasp_site("gold nut")[0] - hand) / OFFSET_UNIT
+        assert torch.allclose(gold[1:4], offset, atol=1e-4)
         assert torch.allclose(gold[4:], task.object_pose("gold nut").q[0], atol=1e-6)
         far = torch.linalg.norm(task.object_pose("silver nut").p[0] - hand)
         assert far > env.local_radius
