@@ -27,6 +27,7 @@ import subprocess
 import sys
 import time
 from collections import deque
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +64,21 @@ Plan = list[tuple[str, str]]
 
 
 def make_plan(cfg: DictConfig, env_id: str) -> tuple[Plan, str]:
-    """The stage list and where it came from: the task's reference plan, or the Planning
-    module's from the task's description and labels (read off its class: no env is built)."""
+    """The stage list and where it came from: the task's reference plan, the Planning
+    module's from the task's description and labels (read off its class: no env is built),
+    or one given as `[[region, condition], ...]` (a part of a plan, say, to see whether its
+    stages learn alone; PSLEnv checks its regions against the task's labels)."""
     task = registered()[env_id]
+    if isinstance(cfg.plan, Sequence) and not isinstance(cfg.plan, str):
+        stages = [tuple(s) for s in cfg.plan]
+        if not stages or any(len(s) != 2 for s in stages):
+            raise ValueError(f"a given plan is a list of [region, condition], got {cfg.plan}")
+        return [(str(r), str(c)) for r, c in stages], "given in the config"
     if cfg.plan == "reference":
         return [tuple(s) for s in task.reference_plan], "the task's reference plan"
     if cfg.plan != "llm":
-        raise ValueError(f"plan must be reference or llm, got {cfg.plan!r}")
+        raise ValueError(f"plan must be reference, llm or a list of [region, condition], "
+                         f"got {cfg.plan!r}")
     from psl_ms.planning import make_planner
 
     result = make_planner(cfg.planner).plan(task.description, sorted(task.labels), task=env_id)

@@ -784,7 +784,8 @@ def variant_of(config: dict[str, Any] | None) -> str:
     """The folder suffix a run's config.yaml implies: -sigma<σ> (pose noise), -timeout
     (termination=timeout), -h<n> (stage_horizon other than the paper's 25), -hidden<n> (an
     actor/critic width other than DrQ-v2's), -qln (LayerNorm in the critic's heads), -std<n>
-    (another exploration schedule), -reward<mode> (a reward_mode other than normalized_dense)."""
+    (another exploration schedule), -reward<mode> (a reward_mode other than normalized_dense),
+    -plan<n> (a plan of n stages given in the config, which no table's cell holds)."""
     if not config:
         return ""
     tokens = []
@@ -810,6 +811,8 @@ def variant_of(config: dict[str, Any] | None) -> str:
         tokens.append(f"std{steps[1]}" if steps else "stdsched")
     if config.get("reward_mode", "normalized_dense") != "normalized_dense":
         tokens.append(f"reward{config['reward_mode']}")
+    if isinstance(config.get("plan"), list):  # a plan given in the config: not the task's
+        tokens.append(f"plan{len(config['plan'])}")
     return "".join(f"-{t}" for t in tokens)
 
 

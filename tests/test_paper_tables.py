@@ -239,6 +239,15 @@ def test_local_and_offset_state_runs_share_the_cell_marked_privileged(pt, tree):
     assert cell[2].startswith("0.95 ± 0.05 @ 400 ep")
 
 
+def test_a_plan_given_in_the_config_keeps_a_run_out_of_the_plain_cells(pt):
+    """A run on part of a task's plan (`plan=[[can,grasp],[bin 1,place]]` on CanBread) is not
+    the task's PSL: its folder says `-plan<stages>`, which no table's cell takes."""
+    given = {"obs": "state", "plan": [["can", "grasp"], ["bin 1", "place"]]}
+    assert pt.variant_of(given) == "-plan2"
+    assert pt.variant_of({"obs": "state", "plan": "reference"}) == ""
+    assert pt.parse_variant("-plan2")[3] == ("plan2",)
+
+
 def test_local_runs_from_before_its_5cm_units_say_so(pt, tree):
     """`obs=local` gave its lengths in metres until they took `OFFSET_UNIT`; those runs'
     folders end `-metres` and keep a line of their own in the plain cell."""

@@ -10,7 +10,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from psl_ms.train import NonFiniteLoss, Workspace, eval_first_seed
+from psl_ms.train import NonFiniteLoss, Workspace, eval_first_seed, make_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "psl_ms" / "conf"
@@ -222,6 +222,26 @@ def test_an_llm_plan_naming_a_label_outside_the_reference_plan_runs(tmp_path, mo
     assert meta["plan"] == [["gold nut", "grasp"], ["silver peg", "place"]]
     assert meta["plan_source"].startswith("planner stub")
     workspace.env.close()
+
+
+def test_a_plan_given_in_the_config_is_the_one_sequenced(tmp_path):
+    """`plan=[[region, condition], ...]`: a part of a task's plan trains alone (does CanBread's
+    can learn as PickPlaceCan's does?); its metadata says where it came from, and a region
+    the task does not have stops the run before any env is built."""
+    import json
+
+    workspace = Workspace(config(tmp_path, "env=PickPlaceCanBread",
+                                 "plan=[[can,grasp],[bin 1,place]]", "train.episodes=1",
+                                 "stage_horizon=2"))
+    assert workspace.env.plan == (("can", "grasp"), ("bin 1", "place"))
+    workspace.train()
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    assert meta["plan"] == [["can", "grasp"], ["bin 1", "place"]]
+    assert meta["plan_source"] == "given in the config"
+    workspace.env.close()
+    with pytest.raises(ValueError, match="region, condition"):
+        make_plan(config(tmp_path, "env=PickPlaceCanBread", "plan=[[can]]"),
+                  "PickPlaceCanBread-v1")
 
 
 def test_an_unknown_task_exits_in_one_line_and_leaves_no_run_folder(tmp_path):

@@ -15,6 +15,7 @@ obs: wrist               # wrist | global | both | state | state_offsets | local
                          # from the TCP; local: the part of it near the hand, as the wrist sees)
 local_radius: 0.2        # obs=local: objects this far (m) from the TCP are out of view
 plan: reference          # reference (the task's Appendix F plan) | llm (the Planning module)
+                         # | a given one: plan='[[can,grasp],[bin 1,place]]'
 num_envs: 1              # >1 needs the GPU sim (sim_backend=physx_cuda)
 sim_backend: auto        # physx_cuda where a GPU is, else physx_cpu
 stage_horizon: 25        # policy steps per stage before a timeout
