@@ -344,7 +344,7 @@ class Workspace:
         while self.episode < cfg.train.episodes:
             action = self.agent.act(stacked.to(self.agent.device), self.step, eval_mode=False)
             obs, reward, terminated, truncated, info = self.env.step(action)
-            stored, terminal = self._at_success(reward, terminated)
+            stored, terminal = self._at_success(reward * cfg.reward_scale, terminated)
             self.replay.add(action, stored, obs, terminal, truncated | (terminated & ~terminal))
             stacked = stack.step(obs)
             ret += reward.to(ret.device)

@@ -149,6 +149,7 @@ def sigma_token(sigma: float) -> str:
 RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm",
                  r"std(\d+)": "noise to 0.1 over {} steps",
                  r"reward(dense|sparse)": "{} reward",
+                 r"rscale(\d*\.?\d+)": "reward × {}",
                  r"metres": "offsets in m"}
 """Folder tokens that name a training recipe other than DrQ-v2's on the task's normalized dense
 reward (their label in a cell): such a run shares its task's plain cell, a line of its own,
@@ -811,6 +812,8 @@ def variant_of(config: dict[str, Any] | None) -> str:
         tokens.append(f"std{steps[1]}" if steps else "stdsched")
     if config.get("reward_mode", "normalized_dense") != "normalized_dense":
         tokens.append(f"reward{config['reward_mode']}")
+    if float(config.get("reward_scale", 1.0)) != 1.0:
+        tokens.append(f"rscale{float(config['reward_scale']):g}")
     if isinstance(config.get("plan"), list):  # a plan given in the config: not the task's
         tokens.append(f"plan{len(config['plan'])}")
     return "".join(f"-{t}" for t in tokens)

@@ -222,6 +222,9 @@ def test_a_reward_mode_other_than_normalized_dense_is_a_variant(pt):
     assert pt.variant_of(state) == "-hidden256-qln-rewarddense"
     sigma, timeout, recipe, other = pt.parse_variant("-hidden256-qln-rewarddense")
     assert recipe == ("hidden 256", "critic LayerNorm", "dense reward") and not other
+    state["reward_mode"], state["reward_scale"] = "normalized_dense", 0.5
+    assert pt.variant_of(state) == "-hidden256-qln-rscale0.5"
+    assert pt.parse_variant("-hidden256-qln-rscale0.5")[2][-1] == "reward × 0.5"
 
 
 def test_local_and_offset_state_runs_share_the_cell_marked_privileged(pt, tree):

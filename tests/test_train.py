@@ -244,6 +244,30 @@ def test_a_plan_given_in_the_config_is_the_one_sequenced(tmp_path):
                   "PickPlaceCanBread-v1")
 
 
+def test_reward_scale_scales_what_the_learner_stores_not_the_return(tmp_path):
+    """`reward_scale=0.5`: the replay holds half of each reward the env paid (a one-item task
+    learning at a two-item task's normalized scale); the logged return stays the env's."""
+    workspace = Workspace(config(tmp_path, "reward_scale=0.5", "train.episodes=1"))
+    paid, stored = [], []
+    step, add = workspace.env.step, workspace.replay.add
+
+    def record_step(action):
+        out = step(action)
+        paid.append(out[1].clone())
+        return out
+
+    def record_add(action, reward, *rest, **kw):
+        stored.append(reward.clone())
+        return add(action, reward, *rest, **kw)
+
+    workspace.env.step, workspace.replay.add = record_step, record_add
+    workspace.train()
+    workspace.env.close()
+    paid_t, stored_t = torch.cat(paid[:len(stored)]), torch.cat(stored)
+    assert len(stored) >= 1 and paid_t.abs().sum() > 0
+    torch.testing.assert_close(stored_t.cpu(), 0.5 * paid_t.cpu())
+
+
 def test_an_unknown_task_exits_in_one_line_and_leaves_no_run_folder(tmp_path):
     run = subprocess.run([sys.executable, "-m", "psl_ms.train", "env=NoSuchTask",
                           f"out_dir={tmp_path / 'run'}"], capture_output=True, text=True,

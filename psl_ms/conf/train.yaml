@@ -27,6 +27,9 @@ global_size: null        # global RGB-D cameras' pixels (perception); null: the 
 reward_mode: normalized_dense  # | dense | sparse. Normalized, a task with n items or
                          # elements pays each 1/n; the official code trained robosuite's
                          # multi-object tasks on their unnormalized scale, which is `dense`
+reward_scale: 1.0        # the learner's reward is the env's times this (replay only; returns
+                         # and evals stay on the env's scale): a one-item task at 0.5 pays
+                         # a stage what a two-item task's normalized reward does
 e2e_horizon: null        # E2E episode length; null: the task's max_episode_steps
 # What a success does to a training episode. continue (the official code's ignore_done): the
 # episode runs to its horizon and a success held keeps its reward coming, so placing is worth
