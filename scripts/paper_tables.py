@@ -223,6 +223,12 @@ class Group:
         return self.sigma == 0 and not self.timeout and not self.other
 
     @property
+    def given_plan(self) -> bool:
+        """A plan of its own in the config (`-plan<n>`): part of the task's, so the task's
+        success is out of its reach; only its stage curves say anything."""
+        return any(re.fullmatch(r"plan\d+", t) for t in self.other)
+
+    @property
     def privileged(self) -> bool:
         if self.method == "saycan":
             return self.obs.startswith("sim")
@@ -714,7 +720,7 @@ def plot(task: str, groups: list[Group], out: Path) -> None:
         fig, (ax, stages_ax) = plt.subplots(1, 2, figsize=(12, 4))
         plot_stages(stages_ax, *chain)
     right = 0.0
-    learners = [g for g in groups if g.method in LEARNERS]
+    learners = [g for g in groups if g.method in LEARNERS and not g.given_plan]
     for g in sorted(learners, key=lambda g: g.name):
         x, mean, lo, hi = curve(g)
         label = f"{g.name} ({len(g.runs)} seed{'s' * (len(g.runs) > 1)})"

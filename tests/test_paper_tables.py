@@ -249,6 +249,11 @@ def test_a_plan_given_in_the_config_keeps_a_run_out_of_the_plain_cells(pt):
     assert pt.variant_of(given) == "-plan2"
     assert pt.variant_of({"obs": "state", "plan": "reference"}) == ""
     assert pt.parse_variant("-plan2")[3] == ("plan2",)
+    # Nor does the task's success plot draw it: the task's success is out of its reach.
+    assert pt.Group("PickPlaceCanBread", "psl-state-plan2", "psl", "state", 0.0, False,
+                    ("plan2",)).given_plan
+    assert not pt.Group("PickPlaceCanBread", "psl-state", "psl", "state", 0.0, False,
+                        ()).given_plan
 
 
 def test_local_runs_from_before_its_5cm_units_say_so(pt, tree):
