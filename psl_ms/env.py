@@ -10,8 +10,10 @@ Observations for the policy (`obs`): `wrist` (the 84×84 hand camera, the paper'
 `global` (one global view, resized), `both` (channels stacked), `state` (the task's state
 vector; privileged, for fast CPU runs and tests), `state_offsets` (that vector and each label's
 offset from the TCP in 5 cm units, as ManiSkill's own tasks give `tcp_to_obj_pos`;
-`TaskView.offsets`), or `local` (privileged state framed as the wrist camera frames the scene:
-only what is near the hand, relative to it, in the same units; `TaskView.local`).
+`TaskView.offsets`), `local` (privileged state framed as the wrist camera frames the scene:
+only what is near the hand, relative to it, in the same units; `TaskView.local`), or `stage`
+(framed as the wrist camera over a stage's region frames it: the robot, that region and what
+the stage carries, and no other object; `PSLEnv.stage_state`).
 """
 
 from __future__ import annotations
@@ -35,8 +37,8 @@ from psl_ms.sequencing.sequencer import Sequencer, looks
 from psl_ms.tasks import resolve
 from psl_ms.tasks.base import Plan
 
-OBS_MODES = ("wrist", "global", "both", "state", "state_offsets", "local")
-STATE_OBS = ("state", "state_offsets", "local")
+OBS_MODES = ("wrist", "global", "both", "state", "state_offsets", "local", "stage")
+STATE_OBS = ("state", "state_offsets", "local", "stage")
 """The observations that are vectors of privileged state, not pixels."""
 TASK_STATE_OBS = ("state", "state_offsets")
 """Those that start from the task's own state vector (ManiSkill's `obs_mode="state"`)."""
@@ -47,6 +49,9 @@ centimetres a stage starts off are of order one (`TaskView.offsets`, `TaskView.l
 LOCAL_HAND, LOCAL_PER_LABEL = 7, 8
 """`obs=local`'s widths: the hand (height, quaternion, two fingers); per label (in view, offset,
 quaternion)."""
+STAGE_REGION, STAGE_CARRIED = 7, 8
+"""`obs=stage`'s widths after the robot's joints and TCP: the region (offset, quaternion); what
+is carried (whether the stage carries anything, offset, quaternion)."""
 
 
 def runs_alike(a: Sequence[tuple[str, str]], b: Sequence[tuple[str, str]]) -> bool:
@@ -147,6 +152,9 @@ class TaskView:
             return (width + 3 * len(self.task.vocabulary),)
         if self.obs_mode == "local":
             return (LOCAL_HAND + LOCAL_PER_LABEL * len(self.task.vocabulary),)
+        if self.obs_mode == "stage":
+            dof = self.task.agent.robot.get_qpos().shape[-1]
+            return (2 * dof + 7 + STAGE_REGION + STAGE_CARRIED,)
         channels = 6 if self.obs_mode == "both" else 3
         return (channels, self.image_size, self.image_size)
 
@@ -264,6 +272,14 @@ class PSLEnv(TaskView):
         n = num_envs
         self.stage = torch.zeros(n, dtype=torch.long, device=self.device)
         self.stage_steps = torch.zeros(n, dtype=torch.long, device=self.device)
+        # obs=stage: per stage, the index (in `_framed`) of its region and of what it carries
+        self._framed = sorted({region for region, _ in self._plan}
+                              | {stage.held for _, stage in self.stages if stage.held})
+        self._region_of = torch.tensor([self._framed.index(region) for region, _ in self._plan],
+                                       device=self.device)
+        self._carried_of = torch.tensor(
+            [self._framed.index(stage.held) if stage.held else -1 for _, stage in self.stages],
+            device=self.device)
 
     @property
     def plan(self) -> Plan:
@@ -286,6 +302,39 @@ class PSLEnv(TaskView):
                 else None
             stages.append((condition, Stage(region, held=held, params=params)))
         return stages
+
+    def observe(self, task_obs: torch.Tensor | None = None) -> torch.Tensor:
+        if self.obs_mode == "stage":
+            return self.stage_state()
+        return super().observe(task_obs)
+
+    def stage_state(self) -> torch.Tensor:
+        """`obs=stage` (B, 2 × dof + 7 + 7 + 8): privileged state framed by the plan, as a wrist
+        camera over the stage's region frames the scene. The robot's joint positions and
+        velocities and its TCP pose (as the task's state gives them); the stage's region, its
+        grasp point's offset from the TCP in `OFFSET_UNIT` and its orientation; and what the
+        stage carries (a place's `held_before`): 1, its offset and its orientation, or zeros.
+        No other object is in it. A policy from `state_offsets` sees every object at every
+        stage, and one object more than a stage needs was enough to stall CanBread's can grasp,
+        which learns as Can's does once the bread's inputs are dropped (BENCHMARKS.md). Stages
+        of one kind look alike here (a grasp of the can, a grasp of the bread), so the one
+        policy the paper trains for every stage can share what it learns across them."""
+        task = self.task
+        tcp = task.agent.tcp_pose
+        robot = task.agent.robot
+        framed = []
+        for label in self._framed:  # (L, B, 7): each label's offset and orientation
+            offset = (self.grasp_point(label) - tcp.p) / OFFSET_UNIT
+            framed.append(torch.cat([offset, task.object_pose(label).q], dim=-1))
+        framed = torch.stack(framed).to(self.device)
+        stage = self.stage.clamp(max=len(self._plan) - 1)  # past the last: its last frame
+        envs = torch.arange(self.num_envs, device=self.device)
+        region = framed[self._region_of[stage], envs]
+        carried = self._carried_of[stage]
+        has = (carried >= 0).float().unsqueeze(-1)
+        held = framed[carried.clamp(min=0), envs] * has
+        parts = [robot.get_qpos(), robot.get_qvel(), tcp.p, tcp.q]
+        return torch.cat([*(x.to(self.device) for x in parts), region, has, held], dim=-1)
 
     # ------------------------------------------------------------ gym-like API
     def reset(self, seed: int | list[int] | None = None,
@@ -349,6 +398,9 @@ class E2EEnv(TaskView):
                  sim_backend: str = "auto", render_backend: str | None = None,
                  record_dir: str | None = None, ignore_terminations: bool = False,
                  local_radius: float = 0.2):
+        if obs == "stage":
+            raise ValueError("obs=stage frames a plan's stages, and E2E has none; "
+                             "its privileged observations: state, state_offsets, local")
         super().__init__(env, num_envs, obs, image_size, global_size, False, reward_mode,
                          sim_backend, render_backend, record_dir, ignore_terminations,
                          local_radius)

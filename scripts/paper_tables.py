@@ -49,12 +49,13 @@ RESULTS = ROOT / "results"
 THRESHOLD = 0.8
 NOT_RUN = "not run"
 NOT_IMPLEMENTED = "—"
-PIXEL_FIRST = {"psl": ("wrist", "both", "global", "local", "state_offsets", "state"),
+PIXEL_FIRST = {"psl": ("wrist", "both", "global", "local", "stage", "state_offsets", "state"),
                "e2e": ("global", "both", "wrist", "local", "state_offsets", "state")}
 STATE_OBS = {"state": "**state**", "state_offsets": "**state + TCP offsets**",
-             "local": "**local state**"}
+             "local": "**local state**", "stage": "**stage state**"}
 """The privileged observations, as a cell names them (`state_offsets`: with each label's
-offset from the TCP; `local`: the state near the hand)."""
+offset from the TCP; `local`: the state near the hand; `stage`: the robot, the stage's region
+and what the stage carries)."""
 LEARNERS = ("psl", "e2e")
 DRQV2_HIDDEN = 1024
 """DrQ-v2's actor/critic width, the paper's; runs with another are shown with theirs."""
@@ -239,8 +240,8 @@ class Group:
         """What a row of runs says after the folder's name: which privileged state it saw."""
         if not self.privileged:
             return ""
-        return {"local": " (local state)", "state_offsets": " (state + TCP offsets)"}.get(
-            self.obs, " (state)")
+        return {"local": " (local state)", "state_offsets": " (state + TCP offsets)",
+                "stage": " (stage state)"}.get(self.obs, " (state)")
 
     def label(self) -> str:
         if self.method == "saycan":
@@ -464,7 +465,8 @@ class Tables:
             out += ["**psl-ms cells marked `state` are from privileged simulator state "
                     "(observations, or SayCan's pose estimates; `state + TCP offsets`: with "
                     "each object's offset from the hand; `local state`: the part of it near "
-                    "the hand, relative to it); the paper's are from pixels.**",
+                    "the hand, relative to it; `stage state`: the robot, the stage's region "
+                    "and what the stage carries); the paper's are from pixels.**",
                     ""]
         out += [f"- {n}" for n in notes]
         return out + ([""] if notes else [])

@@ -354,6 +354,7 @@ def test_a_run_row_names_the_privileged_state_its_observations_were(pt):
     assert group("psl", "state").privilege_mark == " (state)"
     assert group("psl", "local").privilege_mark == " (local state)"
     assert group("psl", "state_offsets").privilege_mark == " (state + TCP offsets)"
+    assert group("psl", "stage").privilege_mark == " (stage state)"
     assert group("psl", "wrist").privilege_mark == ""
     assert group("saycan", "sim-plan").privilege_mark == " (state)"
     assert group("saycan", "vision-plan").privilege_mark == ""

@@ -329,6 +329,45 @@ def test_local_observation_shows_what_is_near_the_hand_and_nothing_else():
         env.close()
 
 
+def test_stage_observation_frames_the_stage_region_and_what_it_carries():
+    """`obs=stage`: the robot, the stage's region and what the stage carries, no other object.
+    CanBread's can grasp looks the same wherever the bread lies (its ten inputs in
+    `state_offsets` stalled that stage); its place shows the bin and the can it carries."""
+    from mani_skill.utils.structs.pose import Pose
+
+    env = PSLEnv("PickPlaceCanBread", obs="stage", conditions="sim", stage_horizon=2)
+    try:
+        obs, _ = env.reset(seed=0)
+        task = env.task
+        dof = task.agent.robot.get_qpos().shape[-1]
+        assert obs.shape == (1, *env.frame_shape) == (1, 2 * dof + 7 + 7 + 8)
+        robot, region, carried = obs[0, :2 * dof + 7], obs[0, -15:-8], obs[0, -8:]
+        assert torch.allclose(robot[:dof], task.agent.robot.get_qpos()[0])
+        assert torch.allclose(robot[2 * dof:2 * dof + 3], tcp(env))
+        can = (env.grasp_point("can")[0] - tcp(env)) / OFFSET_UNIT
+        assert torch.allclose(region[:3], can, atol=1e-5)
+        assert torch.allclose(region[3:], task.object_pose("can").q[0], atol=1e-6)
+        assert (carried == 0).all()
+
+        bread = task.object_pose("bread slice")
+        moved = Pose.create_from_pq(bread.p + torch.tensor([0.0, 0.1, 0.0]), bread.q)
+        task.item_actors["bread_slice"].set_pose(moved)
+        assert torch.equal(env.observe(), obs)  # `state_offsets` would change in 10 inputs
+
+        for _ in range(2):  # the grasp times out: on to the place, which carries the can
+            obs, *_ = env.step(act())
+        assert int(env.stage[0]) == 1 and env.plan[1] == ("bin 1", "place")
+        region, carried = obs[0, -15:-8], obs[0, -8:]
+        bin1 = (env.grasp_point("bin 1")[0] - tcp(env)) / OFFSET_UNIT
+        assert torch.allclose(region[:3], bin1, atol=1e-5)
+        can = (env.grasp_point("can")[0] - tcp(env)) / OFFSET_UNIT
+        assert carried[0] == 1 and torch.allclose(carried[1:4], can, atol=1e-5)
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="E2E has none"):
+        E2EEnv("PickPlaceCanBread", obs="stage")
+
+
 def test_state_offsets_add_each_labels_offset_from_the_hand_to_the_state():
     """`obs=state_offsets`: the task's own state, then, per label (sorted), its grasp point
     less the TCP, in units of `OFFSET_UNIT`. From a Seq start aimed by noisy poses (Table 4)

@@ -107,15 +107,16 @@ def test_non_finite_loss_stops_with_a_checkpoint(tmp_path):
     workspace.env.close()
 
 
-@pytest.mark.parametrize("obs", ["local", "state_offsets"])
-def test_local_and_offset_observations_train_the_state_agent(tmp_path, obs):
-    """`obs=local` and `obs=state_offsets` are state vectors: the MLP encoder, no
-    augmentation, no frame stack."""
+@pytest.mark.parametrize("obs", ["local", "state_offsets", "stage"])
+def test_local_offset_and_stage_observations_train_the_state_agent(tmp_path, obs):
+    """`obs=local`, `obs=state_offsets` and `obs=stage` are state vectors: the MLP encoder,
+    no augmentation, no frame stack."""
     workspace = Workspace(config(tmp_path, f"obs={obs}", "train.episodes=2"))
     workspace.train()
     task = workspace.env.task
     labels = len(task.vocabulary)
-    width = (7 + 8 * labels if obs == "local"
+    dof = task.agent.robot.get_qpos().shape[-1]
+    width = (7 + 8 * labels if obs == "local" else 2 * dof + 7 + 7 + 8 if obs == "stage"
              else task.single_observation_space.shape[0] + 3 * labels)
     assert workspace.env.frame_shape == (width,)
     assert workspace.replay.sample(2)[0].shape == (2, width)

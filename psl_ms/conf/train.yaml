@@ -10,9 +10,10 @@ defaults:
 env: NutAssembly
 seed: 1
 method: psl              # psl | e2e (DrQ-v2 on a global view, no plan, no sequencing)
-obs: wrist               # wrist | global | both | state | state_offsets | local (state:
-                         # privileged, the MLP encoder; state_offsets: with each label's offset
-                         # from the TCP; local: the part of it near the hand, as the wrist sees)
+obs: wrist               # wrist | global | both | state | state_offsets | local | stage
+                         # (state: privileged, the MLP encoder; state_offsets: with each label's
+                         # offset from the TCP; local: the part of it near the hand, as the
+                         # wrist sees; stage: the robot, the stage's region and what it carries)
 local_radius: 0.2        # obs=local: objects this far (m) from the TCP are out of view
 plan: reference          # reference (the task's Appendix F plan) | llm (the Planning module)
                          # | a given one: plan='[[can,grasp],[bin 1,place]]'
