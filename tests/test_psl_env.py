@@ -496,3 +496,21 @@ def test_a_tools_leading_part_and_where_a_push_starts():
     box = np.array([[x, y, z] for x in (0.3, 0.4) for y in (-0.1, 0.1) for z in (0.0, 0.2)])
     assert np.allclose(behind(box, d, 0.02), [0.28, 0.0, 0.1])
     assert np.allclose(behind(box, -d, 0.02), [0.42, 0.0, 0.1])
+
+
+def test_canbread_without_the_breads_inputs_is_cans_observation(script):
+    """`scripts/train_without.py "bread slice"`: CanBread's `state_offsets` less the bread's
+    pose and offset is PickPlaceCan's, input for input, at the can stage's start (the two
+    tasks' stage starts are the same scene but for the bread)."""
+    without = script("train_without")
+    views = [PSLEnv(name, obs="state_offsets", conditions="sim", plan=[("can", "grasp")])
+             for name in ("PickPlaceCan", "PickPlaceCanBread")]
+    try:
+        can, bread = (v.reset(seed=100_000)[0][0] for v in views)
+        columns = without.dropped_columns(views[1], "bread slice")
+        assert len(columns) == 10 and bread.shape[0] - can.shape[0] == 10
+        kept = [c for c in range(bread.shape[0]) if c not in columns]
+        assert torch.allclose(bread[kept], can, atol=1e-6)
+    finally:
+        for v in views:
+            v.close()
