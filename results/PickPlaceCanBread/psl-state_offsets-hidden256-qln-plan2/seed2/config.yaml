@@ -199,6 +199,7 @@ conditions: sim
 image_size: 84
 global_size: null
 reward_mode: normalized_dense
+reward_scale: 1.0
 e2e_horizon: null
 after_success: continue
 train:
@@ -211,5 +212,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCanBread/psl-state_offsets-hidden256-qln-plan2/seed2
