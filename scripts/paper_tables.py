@@ -350,6 +350,12 @@ def curve(group: Group) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     return x, ys.mean(0), ys.min(0), ys.max(0)
 
 
+def beyond_the_mean(group: Group, last: float) -> list[Run]:
+    """The seeds of a group that ran past `last`, where its seed-mean curve ends: the plot
+    draws each one's own curve thin, so a leg run ahead of the others is not hidden."""
+    return [r for r in group.runs if len(group.runs) > 1 and r.episodes[-1] > last]
+
+
 StageCurve = tuple[np.ndarray, np.ndarray, list[Run]]
 """(evals at, (evals, stages) seed-mean share met, the seeds): `stage_curve`'s answer."""
 
@@ -728,9 +734,12 @@ def plot(task: str, groups: list[Group], out: Path) -> None:
         label = f"{g.name} ({len(g.runs)} seed{'s' * (len(g.runs) > 1)})"
         if g.privileged:
             label += ", privileged state"
-        ax.plot(x, mean, marker="." if len(x) < 30 else None, label=label)
+        line, = ax.plot(x, mean, marker="." if len(x) < 30 else None, label=label)
         if len(g.runs) > 1:
             ax.fill_between(x, lo, hi, alpha=0.2)
+        for r in beyond_the_mean(g, float(x[-1])):  # a seed ahead of the others: its own
+            ax.plot(r.episodes, r.success, color=line.get_color(), lw=0.8, alpha=0.6)
+            right = max(right, float(r.episodes[-1]))
         right = max(right, float(x[-1]))
     right = right or 1000.0
     for g in sorted((g for g in groups if g.method == "saycan"), key=lambda g: g.name):

@@ -250,6 +250,14 @@ def test_a_plan_given_in_the_config_keeps_a_run_out_of_the_plain_cells(pt):
     assert pt.variant_of({"obs": "state", "plan": "reference"}) == ""
     assert pt.parse_variant("-plan2")[3] == ("plan2",)
     # Nor does the task's success plot draw it: the task's success is out of its reach.
+    # A seed run ahead of the others is drawn on its own past the seed-mean's end.
+    ahead = pt.Run("NutAssembly", "psl-stage", 1, Path("."), episodes=np.array([100, 200]))
+    behind = pt.Run("NutAssembly", "psl-stage", 2, Path("."), episodes=np.array([100]))
+    two = pt.Group("NutAssembly", "psl-stage", "psl", "stage", 0.0, False, (),
+                   runs=[ahead, behind])
+    assert pt.beyond_the_mean(two, 100.0) == [ahead]
+    assert pt.beyond_the_mean(pt.Group("NutAssembly", "psl-stage", "psl", "stage", 0.0, False,
+                                       (), runs=[ahead]), 100.0) == []
     assert pt.Group("PickPlaceCanBread", "psl-state-plan2", "psl", "state", 0.0, False,
                     ("plan2",)).given_plan
     assert not pt.Group("PickPlaceCanBread", "psl-state", "psl", "state", 0.0, False,
