@@ -260,21 +260,20 @@ class PSLEnv(TaskView):
         self.horizon = len(self._plan) * stage_horizon
         self.sequencer = Sequencer(self.task, sequencer)
         self.stages = self._stages(sequencer.get("stage_params"))
+        # Every label a stage acts on: its region, or what a place carries
+        self._framed = sorted({region for region, _ in self._plan}
+                              | {stage.held for _, stage in self.stages if stage.held})
         checker = StageConditions({"source": conditions, **dict(condition_cfg or {})})
         if conditions == "vision":
             perceiver = self.sequencer.perceiver or Perceiver(sequencer.get("perception"),
                                                               self.device)
             self.conditions = VisionConditionSource(self.task, checker, perceiver)
         else:
-            labels = sorted({region for region, _ in self._plan}
-                            | {stage.held for _, stage in self.stages if stage.held})
-            self.conditions = SimConditionSource(self.task, checker, labels)
+            self.conditions = SimConditionSource(self.task, checker, self._framed)
         n = num_envs
         self.stage = torch.zeros(n, dtype=torch.long, device=self.device)
         self.stage_steps = torch.zeros(n, dtype=torch.long, device=self.device)
         # obs=stage: per stage, the index (in `_framed`) of its region and of what it carries
-        self._framed = sorted({region for region, _ in self._plan}
-                              | {stage.held for _, stage in self.stages if stage.held})
         self._region_of = torch.tensor([self._framed.index(region) for region, _ in self._plan],
                                        device=self.device)
         self._carried_of = torch.tensor(
@@ -399,8 +398,9 @@ class E2EEnv(TaskView):
                  record_dir: str | None = None, ignore_terminations: bool = False,
                  local_radius: float = 0.2):
         if obs == "stage":
-            raise ValueError("obs=stage frames a plan's stages, and E2E has none; "
-                             "its privileged observations: state, state_offsets, local")
+            raise ValueError("obs=stage frames a plan's stages, and E2E has none; its "
+                             "privileged observations: "
+                             + ", ".join(o for o in STATE_OBS if o != "stage"))
         super().__init__(env, num_envs, obs, image_size, global_size, False, reward_mode,
                          sim_backend, render_backend, record_dir, ignore_terminations,
                          local_radius)

@@ -240,8 +240,7 @@ class Group:
         """What a row of runs says after the folder's name: which privileged state it saw."""
         if not self.privileged:
             return ""
-        return {"local": " (local state)", "state_offsets": " (state + TCP offsets)",
-                "stage": " (stage state)"}.get(self.obs, " (state)")
+        return f" ({STATE_OBS.get(self.obs, STATE_OBS['state']).strip('*')})"
 
     def label(self) -> str:
         if self.method == "saycan":
