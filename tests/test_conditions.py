@@ -162,6 +162,8 @@ def test_open_and_close_from_handle_angle_about_the_hinge():
     open_scene = scene(handle=arc_handle(0.8))
     assert condition_met("close", scene(handle=arc_handle(0.05)), open_scene, closing)
     assert not condition_met("close", scene(handle=arc_handle(0.5)), open_scene, closing)
+    closed = scene(handle=arc_handle(0.05))  # never opened: a close from here completes nothing
+    assert not condition_met("close", closed, closed, closing)
     drawer = Stage("handle", params={"joint": "prismatic", "hinge_axis": (1.0, 0.0, 0.0),
                                      "threshold": 0.1})
     slid = scene(handle=arc_handle(0.0) + torch.tensor([0.12, 0.0, 0.0]))

@@ -230,7 +230,9 @@ def test_a_restored_state_is_not_a_turn_through_the_goal_band(make_env):
 
 
 def test_sim_conditions_say_what_the_done_tests_say(make_env):
-    """Each element's stage condition, with its task's `stage_params`, from the closed start."""
+    """Each element's stage condition, with its task's `stage_params`, from the closed start;
+    closing the microwave from where its open left it, and from the closed start never (its
+    done test counts only after the open)."""
     env = make_env("KitchenMS10-v1")
     task = env.unwrapped
     env.reset(seed=0)
@@ -253,10 +255,17 @@ def test_sim_conditions_say_what_the_done_tests_say(make_env):
         # up to the goal (an open condition has no upper bound), off the boundaries
         values = [f * e.goal for f in (0.0, 0.3, 0.55, 0.7, 0.9, 1.0)] \
             if name != "close microwave" else [-0.75 + 0.14 * k for k in range(6)]
+        opened = start
+        if name == "close microwave":
+            set_joint(joint, ELEMENTS["microwave"].goal)
+            opened = TruthSnapshot.capture(env)
         for value in values:
             set_joint(joint, value)
-            met = checker.met(e.condition, TruthSnapshot.capture(env), start, stage)
+            now = TruthSnapshot.capture(env)
+            met = checker.met(e.condition, now, opened, stage)
             assert met == bool(task.element_done_now(name)[0]), (name, value)
+            if name == "close microwave":
+                assert not checker.met(e.condition, now, start, stage), value
         set_joint(joint, 0.0)
 
 

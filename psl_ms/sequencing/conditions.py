@@ -9,7 +9,9 @@ Each condition (grasp, place, push, open, close, turn) is computed two ways behi
   actor/link poses, joint positions and ManiSkill's contact-based grasp test.
 
 `start` is the observation taken when the stage began (grasp needs the rise since then; push,
-turn and open measure change from it unless the task gives a closed/zero reference).
+turn and open measure change from it unless the task gives a closed/zero reference; a close
+towards a closed reference holds only for a door open at the start, as a task that counts the
+close only after the open does).
 Task-specific numbers (target tolerances, hinge geometry, thresholds) come in `stage.params`,
 over the defaults of the `conditions:` config.
 """
@@ -459,6 +461,11 @@ def _close_vision(now, start, stage, robot, p) -> Result:
     if opening is None:
         return _invalid(how)
     if p["closed_reference"] is not None:
+        was, _ = _opening_vision(start, start, stage, p)
+        if was is None:
+            return _invalid("no handle points at the stage's start")
+        if was <= p["threshold"]:  # closed already: a door never opened is not closed by it
+            return Result(False, opening, True, f"{how} closed at the start ({was:.3f})")
         return Result(opening <= p["threshold"], opening, True, f"{how} opening {opening:.3f}")
     return Result(opening >= p["threshold"], opening, True, f"{how} moved {opening:.3f}")
 
@@ -550,8 +557,9 @@ def _close_sim(now, start, stage, p):
     opening = _joint_change(now, start, stage, "closed_qpos", p)
     if opening is None:
         return _no_joint(now)
-    if p["closed_qpos"] is not None:
-        return opening <= p["threshold"], opening
+    if p["closed_qpos"] is not None:  # and it was open when the stage began
+        was_open = _joint_change(start, start, stage, "closed_qpos", p) > p["threshold"]
+        return (opening <= p["threshold"]) & was_open.to(opening.device), opening
     return opening >= p["threshold"], opening  # no closed reference: moved since the start
 
 
