@@ -151,11 +151,12 @@ RECIPE_TOKENS = {r"hidden(\d+)": "hidden {}", r"qln": "critic LayerNorm",
                  r"std(\d+)": "noise to 0.1 over {} steps",
                  r"reward(dense|sparse)": "{} reward",
                  r"rscale(\d*\.?\d+)": "reward × {}",
-                 r"metres": "offsets in m"}
+                 r"metres": "offsets in m", r"anyorder": "elements in any order"}
 """Folder tokens that name a training recipe other than DrQ-v2's on the task's normalized dense
 reward (their label in a cell): such a run shares its task's plain cell, a line of its own,
 rather than leaving the tables. `metres`: an `obs=local` run from before its lengths were given
-in 5 cm units (`psl_ms.env.OFFSET_UNIT`)."""
+in 5 cm units (`psl_ms.env.OFFSET_UNIT`). `anyorder`: a kitchen chain's run from before its
+elements counted only in the chain's order (`KitchenEnv.ordered`)."""
 
 
 def parse_variant(suffix: str) -> tuple[float, bool, tuple[str, ...], tuple[str, ...]]:

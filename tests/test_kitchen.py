@@ -135,37 +135,74 @@ def test_each_element_done_within_its_tolerance(make_env):
         assert bool(task.element_done_now("kettle")[0]) == done, (dx, dz)
 
 
-def test_elements_count_once_done_and_close_needs_open(make_env):
+def set_done(task, name: str) -> None:
+    """Element `name` at its goal (the kettle on the back burner)."""
+    if name == "kettle":
+        place_kettle(task, *task.kettle_goal)
+    else:
+        set_joint(joint_of(task, name), ELEMENTS[name].goal)
+
+
+def test_elements_count_once_done_in_the_chains_order_and_close_needs_open(make_env):
+    """MS-10 with every element but the microwave at its goal: none counts, the microwave
+    being first. Opened, the rest count; shut again, the close counts too and stays counted."""
     env = make_env("KitchenMS10-v1")
     task = env.unwrapped
     env.reset(seed=0)
     info = task.evaluate()
     assert not info["close_microwave_done"].any() and int(info["elements_done"][0]) == 0
+    for name in task.elements:
+        if name not in ("microwave", "close microwave"):
+            set_done(task, name)
+    info = task.evaluate()
+    assert int(info["elements_done"][0]) == 0 and not info["close_microwave_done"].any()
     set_joint(task.microwave_joint, -0.75)
     info = task.evaluate()
-    assert info["microwave_done"].all() and not info["close_microwave_done"].any()
+    assert int(info["elements_done"][0]) == 9 and not info["close_microwave_done"].any()
     set_joint(task.microwave_joint, 0.0)
     info = task.evaluate()
     assert info["microwave_done"].all() and info["close_microwave_done"].all()
-    assert float(task.compute_sparse_reward(None, None, info)[0]) == 2.0
+    assert info["success"].all()
+    assert float(task.compute_sparse_reward(None, None, info)[0]) == 10.0
     env.reset(seed=0)
     assert not task.completed.any()
     ms3 = make_env("KitchenMS3-v1").unwrapped
     ms3.reset(seed=0)
-    set_joint(ms3.light_joint, -0.69)
-    set_joint(ms3.knob_joints["top left"], -0.92)
-    place_kettle(ms3, *ms3.kettle_goal)
+    for name in ms3.elements:  # all at once: each counts the instant the one before it does
+        set_done(ms3, name)
     info = ms3.evaluate()
     assert info["success"].all()
     r = ms3.compute_normalized_dense_reward(None, None, info)
     assert torch.allclose(r, torch.ones(1))
 
 
-def test_the_dense_reward_pays_the_best_undone_element_not_the_first(make_env):
-    """PSL moves on when a stage times out: with the microwave still shut, the kettle's stage
-    is paid for the kettle. Closing the microwave is paid only once it was opened (a shut
-    door is all of that element's progress)."""
-    env = make_env("KitchenMS10-v1")
+def test_a_chain_pays_only_its_next_element(make_env):
+    """From the microwave's stage K-MS-5's policy could push the kettle and turn the burner,
+    which a chain paying any element pays for: in the chain's order neither the kettle's count
+    nor its progress pays while the microwave is shut."""
+    env = make_env("KitchenMS5-v1")
+    task = env.unwrapped
+    env.reset(seed=0)
+    idle = float(task.compute_dense_reward(None, None, task.evaluate())[0])
+    x, y = task.kettle_start
+    place_kettle(task, x + 0.5 * (task.kettle_travel - task.kettle_tolerance), y)
+    half = float(task.compute_dense_reward(None, None, task.evaluate())[0])
+    set_done(task, "kettle")
+    set_done(task, "top left burner")
+    info = task.evaluate()
+    assert int(info["elements_done"][0]) == 0
+    assert float(task.compute_dense_reward(None, None, info)[0]) == pytest.approx(idle, abs=1e-4)
+    assert half == pytest.approx(idle, abs=1e-4)
+    set_joint(task.microwave_joint, -0.75)
+    info = task.evaluate()
+    assert info["microwave_done"].all() and info["kettle_done"].all()
+    assert int(info["elements_done"][0]) == 2  # the light is next; the burner waits for it
+
+
+def test_any_order_pays_the_best_undone_element_not_the_first(make_env):
+    """K-MS-4 counts as D4RL does, in any order. PSL moves on when a stage times out: with
+    the microwave still shut, the kettle's stage is paid for the kettle."""
+    env = make_env("KitchenMS4-v1")
     task = env.unwrapped
     env.reset(seed=0)
     info = task.evaluate()
@@ -176,6 +213,8 @@ def test_the_dense_reward_pays_the_best_undone_element_not_the_first(make_env):
     info = task.evaluate()
     assert not info["microwave_done"].any() and not info["kettle_done"].any()
     assert float(task.compute_dense_reward(None, None, info)[0]) >= 0.25
+    set_done(task, "kettle")
+    assert int(task.evaluate()["elements_done"][0]) == 1
 
 
 def test_a_joint_turned_through_its_goal_band_within_one_step_is_done(make_env):

@@ -36,12 +36,14 @@ class KitchenMS3Env(KitchenEnv):
     - as every kitchen task: the robot's initial joints, the kettle within ±1 cm / ±0.2 rad
 
     **Success Conditions:**
-    - every element done (each D4RL's test, counted once done; `tasks.kitchen.scene`)
+    - every element done, in the chain's order (each D4RL's test, counted once done and
+      once the element before it is; `tasks.kitchen.scene`)
     """
 
     paper_name = "K-MS-3"
     aliases = ("KitchenMS3", "Kitchen-MS-3")
     suite = MS_SUITE
+    ordered = True
     description = ("move the kettle forward, use the round knob to flick the light switch, then "
                    "rotate the top left burner with the red tip.")
     reference_plan = (_KETTLE, _LIGHT, _TOP_LEFT)
@@ -61,7 +63,8 @@ class KitchenMS4Env(KitchenEnv):
     - as every kitchen task: the robot's initial joints, the kettle within ±1 cm / ±0.2 rad
 
     **Success Conditions:**
-    - every element done (each D4RL's test, counted once done; `tasks.kitchen.scene`)
+    - every element done, in any order, as D4RL counts them (each D4RL's test, counted
+      once done; `tasks.kitchen.scene`)
     """
 
     paper_name = "K-MS-4"
@@ -85,12 +88,14 @@ class KitchenMS5Env(KitchenEnv):
     - as every kitchen task: the robot's initial joints, the kettle within ±1 cm / ±0.2 rad
 
     **Success Conditions:**
-    - every element done (each D4RL's test, counted once done; `tasks.kitchen.scene`)
+    - every element done, in the chain's order (each D4RL's test, counted once done and
+      once the element before it is; `tasks.kitchen.scene`)
     """
 
     paper_name = "K-MS-5"
     aliases = ("KitchenMS5", "Kitchen-MS-5")
     suite = MS_SUITE
+    ordered = True
     description = ("pull the microwave door open, move the kettle forward, use the round knob to "
                    "flick the light switch, rotate the top left burner with the red tip, then "
                    "use the rightmost vertical bar to slide the door.")
@@ -109,12 +114,14 @@ class KitchenMS7Env(KitchenEnv):
     - as every kitchen task: the robot's initial joints, the kettle within ±1 cm / ±0.2 rad
 
     **Success Conditions:**
-    - every element done (each D4RL's test, counted once done; `tasks.kitchen.scene`)
+    - every element done, in the chain's order (each D4RL's test, counted once done and
+      once the element before it is; `tasks.kitchen.scene`)
     """
 
     paper_name = "K-MS-7"
     aliases = ("KitchenMS7", "Kitchen-MS-7")
     suite = MS_SUITE
+    ordered = True
     description = ("pull the microwave door open, move the kettle forward, use the round knob to "
                    "flick the light switch, rotate the top left burner with the red tip, use "
                    "the rightmost vertical bar to slide the door, rotate the bottom right "
@@ -136,13 +143,15 @@ class KitchenMS10Env(KitchenEnv):
     - as every kitchen task: the robot's initial joints, the kettle within ±1 cm / ±0.2 rad
 
     **Success Conditions:**
-    - every element done (each D4RL's test, counted once done; `tasks.kitchen.scene`); the
-      microwave closed: its angle within 0.3 rad of 0, after it was opened
+    - every element done, in the chain's order (each D4RL's test, counted once done and
+      once the element before it is; `tasks.kitchen.scene`); the microwave closed: its
+      angle within 0.3 rad of 0, after it was opened
     """
 
     paper_name = "K-MS-10"
     aliases = ("KitchenMS10", "Kitchen-MS-10")
     suite = MS_SUITE
+    ordered = True
     description = ("pull the microwave door open, move the kettle forward, use the round knob to "
                    "flick the light switch, rotate the top left burner with the red tip, use "
                    "the rightmost vertical bar to slide the door, rotate the bottom right "

@@ -113,15 +113,22 @@ class KitchenEnv(PSLTaskEnv):
     """The shared kitchen (see the module docstring); a task names its `elements`, in order.
 
     Success: every element of the task done, each counted once done (D4RL removes a done
-    element from the to-do list), `close microwave` only after `microwave`. A joint counts as
-    done where it passed within its tolerance during a control step, not only where a step
-    ends: at the hand's full speed a knob turns further in one step than its goal band is
-    wide, and a turn through the band to the knob's stop was then never done. Sparse reward:
-    the number of elements done (D4RL's); dense: that count plus the next undone element's
-    reach and joint progress, over the number of elements (in [0, 1])."""
+    element from the to-do list), `close microwave` only after `microwave`, and in an
+    `ordered` task each only after the one before it. A joint counts as done where it passed
+    within its tolerance during a control step, not only where a step ends: at the hand's
+    full speed a knob turns further in one step than its goal band is wide, and a turn
+    through the band to the knob's stop was then never done. Sparse reward: the number of
+    elements done (D4RL's); dense: that count plus the best reach and joint progress among
+    the elements that may count next, over the number of elements (in [0, 1])."""
 
     suite = "kitchen"
     elements: ClassVar[tuple[str, ...]]
+    ordered: ClassVar[bool] = False
+    """Whether the elements count only in their listed order. D4RL counts them in any order.
+    The paper's chains "require chaining the single-stage tasks in a particular order" (§C),
+    and a chain that pays any element lets a stage be paid for another stage's element: from
+    the microwave's Seq start, K-MS-5's policy learnt to push the kettle and turn the burner
+    instead (BENCHMARKS.md)."""
     labels = KITCHEN_LABELS
     hand_turn_per_step = 0.5  # the paper's OSC bound: a knob's or a door's turn fits a stage
     episode_buffers = ("completed",)  # the elements done so far: D4RL drops them off its list
@@ -693,36 +700,44 @@ class KitchenEnv(PSLTaskEnv):
     def evaluate(self):
         out: dict[str, torch.Tensor] = {}
         for k, name in enumerate(self.elements):
-            e = ELEMENTS[name]
             now = self.element_done_now(name)
-            if e.requires is None:
-                now = now | self.element_passed(name)
-            else:  # at this instant: the step that opens the microwave passes its closed band
-                now = now & self.completed[:, self.elements.index(e.requires)]
-            self.completed[:, k] |= now
+            if ELEMENTS[name].requires is None:  # at this instant otherwise: the step that
+                now = now | self.element_passed(name)  # opens the microwave passes its closed band
+            self.completed[:, k] |= now & self._may_count(k)
             out[f"{name.replace(' ', '_')}_done"] = self.completed[:, k].clone()
         out["elements_done"] = self.completed.sum(-1)
         out["success"] = self.completed.all(-1)
         return out
+
+    def _may_count(self, k: int) -> torch.Tensor:
+        """(B,) whether element k may count as done now: what it waits for is done (its
+        `requires`; in an `ordered` task, the element before it)."""
+        may = torch.ones_like(self.completed[:, k])
+        requires = ELEMENTS[self.elements[k]].requires
+        if requires is not None:
+            may = may & self.completed[:, self.elements.index(requires)]
+        if self.ordered and k > 0:
+            may = may & self.completed[:, k - 1]
+        return may
 
     def compute_sparse_reward(self, obs, action, info):
         """D4RL's: one per element done."""
         return info["elements_done"].float()
 
     def compute_dense_reward(self, obs, action, info):
-        """Staged: the elements done, plus the best of the undone elements' shaping, 0.5 for
-        reaching its handle (1 - tanh 10 d) and 0.5 for its progress towards the goal. The
-        best, as robosuite's multi-object rewards take the best object, not the first in the
-        list: D4RL counts elements done in any order, and an agent that starts beside a later
-        element (its own stage, after an earlier one failed) is paid for that one."""
+        """Staged: the elements done, plus the shaping of the best undone element that may
+        count next, 0.5 for reaching its handle (1 - tanh 10 d) and 0.5 for its progress
+        towards the goal. In an `ordered` chain that is the next element. Where any order
+        counts (D4RL's tasks) it is the best of the undone ones, as robosuite's multi-object
+        rewards take the best object, not the first in the list: an agent that starts beside
+        a later element (its own stage, after an earlier one failed) is paid for that one."""
         n = len(self.elements)
         reward = info["elements_done"].float()
         extra = torch.zeros_like(reward)
         for k, name in enumerate(self.elements):
-            requires = ELEMENTS[name].requires
-            open_ = ~self.completed[:, k]
-            if requires is not None:  # closing the microwave counts only once it was opened
-                open_ = open_ & self.completed[:, self.elements.index(requires)]
+            # closing the microwave is paid only once it was opened, a chain's next element
+            # only once the one before it is done
+            open_ = ~self.completed[:, k] & self._may_count(k)
             if not bool(open_.any()):
                 continue
             d = torch.linalg.norm(self.agent.tcp_pose.p - self.element_site(name), dim=-1)
