@@ -126,9 +126,8 @@ class KitchenEnv(PSLTaskEnv):
     ordered: ClassVar[bool] = False
     """Whether the elements count only in their listed order. D4RL counts them in any order.
     The paper's chains "require chaining the single-stage tasks in a particular order" (§C),
-    and a chain that pays any element lets a stage be paid for another stage's element: from
-    the microwave's Seq start, K-MS-5's policy learnt to push the kettle and turn the burner
-    instead (BENCHMARKS.md)."""
+    and a chain that pays any element lets a stage be paid for another stage's element, one
+    that from its own Seq start may be the easier to reach (BENCHMARKS.md)."""
     labels = KITCHEN_LABELS
     hand_turn_per_step = 0.5  # the paper's OSC bound: a knob's or a door's turn fits a stage
     episode_buffers = ("completed",)  # the elements done so far: D4RL drops them off its list
