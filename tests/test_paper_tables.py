@@ -250,7 +250,14 @@ def test_a_plan_given_in_the_config_keeps_a_run_out_of_the_plain_cells(pt):
     assert pt.variant_of({"obs": "state", "plan": "reference"}) == ""
     assert pt.parse_variant("-plan2")[3] == ("plan2",)
     # Nor does the task's success plot draw it: the task's success is out of its reach.
-    # A seed run ahead of the others is drawn on its own past the seed-mean's end.
+    assert pt.Group("PickPlaceCanBread", "psl-state-plan2", "psl", "state", 0.0, False,
+                    ("plan2",)).given_plan
+    assert not pt.Group("PickPlaceCanBread", "psl-state", "psl", "state", 0.0, False,
+                        ()).given_plan
+
+
+def test_a_seed_run_ahead_of_the_others_is_drawn_on_its_own(pt):
+    """Past the end of its group's seed-mean curve; a group of one seed is its own curve."""
     ahead = pt.Run("NutAssembly", "psl-stage", 1, Path("."), episodes=np.array([100, 200]))
     behind = pt.Run("NutAssembly", "psl-stage", 2, Path("."), episodes=np.array([100]))
     two = pt.Group("NutAssembly", "psl-stage", "psl", "stage", 0.0, False, (),
@@ -258,10 +265,6 @@ def test_a_plan_given_in_the_config_keeps_a_run_out_of_the_plain_cells(pt):
     assert pt.beyond_the_mean(two, 100.0) == [ahead]
     assert pt.beyond_the_mean(pt.Group("NutAssembly", "psl-stage", "psl", "stage", 0.0, False,
                                        (), runs=[ahead]), 100.0) == []
-    assert pt.Group("PickPlaceCanBread", "psl-state-plan2", "psl", "state", 0.0, False,
-                    ("plan2",)).given_plan
-    assert not pt.Group("PickPlaceCanBread", "psl-state", "psl", "state", 0.0, False,
-                        ()).given_plan
 
 
 def test_local_runs_from_before_its_5cm_units_say_so(pt, tree):

@@ -700,8 +700,10 @@ class KitchenEnv(PSLTaskEnv):
         out: dict[str, torch.Tensor] = {}
         for k, name in enumerate(self.elements):
             now = self.element_done_now(name)
-            if ELEMENTS[name].requires is None:  # at this instant otherwise: the step that
-                now = now | self.element_passed(name)  # opens the microwave passes its closed band
+            # An element that waits for another is judged at this instant: the step that
+            # opens the microwave starts in, and so passes, the close's band.
+            if ELEMENTS[name].requires is None:
+                now = now | self.element_passed(name)
             self.completed[:, k] |= now & self._may_count(k)
             out[f"{name.replace(' ', '_')}_done"] = self.completed[:, k].clone()
         out["elements_done"] = self.completed.sum(-1)
