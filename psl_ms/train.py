@@ -48,6 +48,15 @@ STATE_AGENT = {"encoder": "mlp", "aug_pad": 0, "frame_stack": 1}
 """What `obs=state` changes in a pixel agent config (see conf/agent/drqv2_state.yaml)."""
 
 
+def cpu_recipe(method: str) -> list[str]:
+    """The overrides that size a run of `method` for a CPU: privileged state, DrQ-v2 256 wide,
+    one torch thread. PSL's state is `obs=stage`, the one on which NutAssembly, the main job,
+    learns here; from `obs=state` it stayed at 0.00 (BENCHMARKS.md). E2E has no stages to
+    frame, so it gets the task's whole state."""
+    return [f"obs={'stage' if method == 'psl' else 'state'}", "agent=drqv2_state",
+            "train.torch_threads=1"]
+
+
 class NonFiniteLoss(RuntimeError):
     pass
 
@@ -317,7 +326,7 @@ class Workspace:
                 f"{update_s * 1e3:.0f} ms (one every {agent.update_every_steps} steps), so the "
                 f"{self.cfg.train.episodes - self.episode} episodes left take up to "
                 + (f"{hours / 24:.1f} days" if hours >= 48 else f"{hours:.1f} hours")
-                + ". Sized for this CPU: obs=state agent=drqv2_state train.torch_threads=1 "
+                + f". Sized for this CPU: {' '.join(cpu_recipe(self.cfg.method))} "
                 "(privileged state; BENCHMARKS.md)")
 
     # ----------------------------------------------------------------- train

@@ -10,7 +10,8 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from psl_ms.train import NonFiniteLoss, Workspace, eval_first_seed, make_plan
+from psl_ms.env import STATE_OBS
+from psl_ms.train import NonFiniteLoss, Workspace, cpu_recipe, eval_first_seed, make_plan
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "psl_ms" / "conf"
@@ -71,6 +72,16 @@ def test_train_eval_checkpoint_and_resume(tmp_path, script):
     resumed.train()
     assert resumed.episode == 5 and resumed.step > steps
     resumed.env.close()
+
+
+@pytest.mark.parametrize("method", ["psl", "e2e"])
+def test_the_cpu_recipe_a_pixel_run_names_is_a_state_run_that_builds(tmp_path, method):
+    # A pixel run on a CPU names this as its alternative; E2E has no stages for obs=stage.
+    workspace = Workspace(config(tmp_path, f"method={method}", "obs=wrist", *cpu_recipe(method)))
+    assert workspace.cfg.obs in STATE_OBS and workspace.cfg.train.torch_threads == 1
+    obs, _ = workspace.env.reset(seed=0)
+    assert obs.shape == (1, *workspace.env.frame_shape) and len(workspace.env.frame_shape) == 1
+    workspace.env.close()
 
 
 def test_each_eval_plays_scenes_of_its_own_unless_fixed(tmp_path, monkeypatch):
