@@ -50,8 +50,8 @@ STATE_AGENT = {"encoder": "mlp", "aug_pad": 0, "frame_stack": 1}
 
 def cpu_recipe(method: str) -> list[str]:
     """The overrides that size a run of `method` for a CPU: privileged state, DrQ-v2 256 wide,
-    one torch thread. PSL's state is `obs=stage`, the one on which NutAssembly, the main job,
-    learns here; from `obs=state` it stayed at 0.00 (BENCHMARKS.md). E2E has no stages to
+    one torch thread. PSL's state is `obs=stage`, on which NutAssembly, the main job, learns
+    here where it does not from the task's whole state (BENCHMARKS.md). E2E has no stages to
     frame, so it gets the task's whole state."""
     return [f"obs={'stage' if method == 'psl' else 'state'}", "agent=drqv2_state",
             "train.torch_threads=1"]
