@@ -566,9 +566,26 @@ def success_by_steps(run: Run, steps: float) -> float | None:
     return float(run.success[rows[-1]]) if len(rows) else None
 
 
+PAPER_PAIRING = {"global": ("wrist",), "state": ("stage", "local")}
+"""The paper's E2E against PSL (§4, its setup): E2E sees one fixed global view and PSL the wrist
+camera's local one. In privileged state the global view's part is the task's whole state, the
+local view's the state framed by the plan's stage (`stage`) or by the hand (`local`)."""
+
+
+def e2e_against_psl(e2e: Group, psl: Group) -> tuple[float, float, float] | None:
+    """(env steps, E2E's seed-mean success, PSL's) at the last eval each logged within the env
+    steps both reached; None where either has no eval within them."""
+    steps = min(min(r.steps[-1] for r in e2e.runs), min(r.steps[-1] for r in psl.runs))
+    e, p = ([success_by_steps(r, steps) for r in g.runs] for g in (e2e, psl))
+    if None in e or None in p:
+        return None
+    return steps, float(np.mean(e)), float(np.mean(p))
+
+
 def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, int]]:
     """The issue's two comparisons, recomputed: PSL against the paper's PSL within BUDGET, and
-    E2E against PSL at equal env steps (same observations and recipe, steps both reached)."""
+    E2E against PSL at equal env steps (steps both reached, the same recipe), with the same
+    observations and with the paper's pairing of them (`PAPER_PAIRING`)."""
     lines = ["## PSL against the paper's PSL; E2E against PSL at equal env steps", "",
              f"PSL: each run's mean over its last {LAST_EVALS} evals within the budget "
              "(episodes), against the paper's PSL mean. `met`: at or above it, read to the two "
@@ -579,7 +596,7 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
              "| task | paper PSL | budget | run | last evals | episodes | first ≥"
              f"{THRESHOLD} | verdict |", "|---|---|---|---|---|---|---|---|"]
     counts = {"psl_met": 0, "psl_below": 0, "psl_not_run": 0, "e2e_below": 0,
-              "e2e_not_below": 0}
+              "e2e_not_below": 0, "e2e_below_paired": 0, "e2e_not_below_paired": 0}
     for task, budget in BUDGET.items():
         paper = paper_mean(PAPER_PSL[task])
         runs = [(g, r) for (t, _), g in sorted(groups.items()) if t == task
@@ -605,21 +622,36 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
               "within the env steps both reached (seed means).", "",
               "| task | observations, agent | env steps | E2E | PSL | verdict |",
               "|---|---|---|---|---|---|"]
-    for (task, name), e2e in sorted(groups.items()):
-        if e2e.method != "e2e" or not e2e.plain:
-            continue
+    e2e_groups = [(task, name, g) for (task, name), g in sorted(groups.items())
+                  if g.method == "e2e" and g.plain]
+    for task, name, e2e in e2e_groups:
         psl = groups.get((task, "psl" + name.removeprefix("e2e")))
-        if psl is None:
+        read = psl and e2e_against_psl(e2e, psl)
+        if not read:
             continue
-        steps = min(min(r.steps[-1] for r in e2e.runs), min(r.steps[-1] for r in psl.runs))
-        e, p = ([success_by_steps(r, steps) for r in g.runs] for g in (e2e, psl))
-        if None in e or None in p:
-            continue
-        e_mean, p_mean = float(np.mean(e)), float(np.mean(p))
+        steps, e_mean, p_mean = read
         below = e_mean < p_mean
         counts["e2e_below" if below else "e2e_not_below"] += 1
         lines.append(f"| {task} | {psl.label()} | {steps / 1e3:.1f}K | {fmt(e_mean)} | "
                      f"{fmt(p_mean)} | {'**E2E below**' if below else 'E2E not below'} |")
+    lines += ["", "The paper's pairing: E2E on its global observation, PSL on a local one "
+              "(the wrist camera; in privileged state, the state framed by the stage or by the "
+              "hand), the same recipe, read as above.", "",
+              "| task | E2E sees | PSL sees | env steps | E2E | PSL | verdict |",
+              "|---|---|---|---|---|---|---|"]
+    for task, name, e2e in e2e_groups:
+        rest = name.removeprefix(f"e2e-{e2e.obs}")
+        for local in PAPER_PAIRING.get(e2e.obs, ()):
+            psl = groups.get((task, f"psl-{local}{rest}"))
+            read = psl and e2e_against_psl(e2e, psl)
+            if not read:
+                continue
+            steps, e_mean, p_mean = read
+            below = e_mean < p_mean
+            counts["e2e_below_paired" if below else "e2e_not_below_paired"] += 1
+            lines.append(f"| {task} | {e2e.label()} | {psl.label()} | {steps / 1e3:.1f}K | "
+                         f"{fmt(e_mean)} | {fmt(p_mean)} | "
+                         f"{'**E2E below**' if below else 'E2E not below'} |")
     return lines + [""], counts
 
 

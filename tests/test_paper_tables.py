@@ -290,6 +290,10 @@ def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsy
               meta("psl", "state", 1, 400, 16000, 0.4))
     write_run(nut / "e2e-state" / "seed1", [(40, 10000, 0.0), (80, 20000, 0.2)],
               meta("e2e", "state", 1, 80, 20000, 0.3))
+    write_run(nut / "psl-stage" / "seed1", [(100, 6000, 0.1), (200, 12000, 0.3)],
+              meta("psl", "stage", 1, 200, 12000, 0.2))
+    write_run(nut / "psl-local-metres" / "seed1", [(100, 6000, 0.5)],
+              meta("psl", "local", 1, 100, 6000, 0.1))
     square = tree / "NutAssemblySquare" / "psl-state" / "seed1"
     write_run(square, [(100, 4000, 0.9), (200, 8000, 0.95), (300, 12000, 1.0), (400, 16000, 0.95)],
               meta("psl", "state", 1, 400, 16000, 0.4))
@@ -316,6 +320,14 @@ def test_goals_compare_psl_with_the_paper_and_e2e_at_equal_steps(pt, tree, capsy
         "| 16.0K | 0.00 | 1.00 | **E2E below** |")
     assert not [ln for ln in text.splitlines() if ln.startswith("| PickPlaceCan | **state**")]
     assert (summary["psl_met"], summary["e2e_below"], summary["e2e_not_below"]) == (2, 1, 0)
+    # The paper's pairing reads E2E's whole state against PSL's stage-framed one at the 12K
+    # steps both reached: E2E's 0.0 (10K) against PSL's 0.3. A local-state run of another
+    # variant (`-metres`) has no E2E of its own to be paired with.
+    paired = text.split("The paper's pairing")[1]
+    assert line("| NutAssemblyRound | **state** | **stage state**").endswith(
+        "| 12.0K | 0.00 | 0.30 | **E2E below** |")
+    assert "local state" not in paired.split("| task |", 1)[1]
+    assert (summary["e2e_below_paired"], summary["e2e_not_below_paired"]) == (1, 0)
     assert summary["psl_not_run"] == len(pt.BUDGET) - 3  # all but Can, NutRound and NutSquare
 
 
