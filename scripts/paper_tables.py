@@ -352,7 +352,8 @@ def curve(group: Group) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 def beyond_the_mean(group: Group, last: float) -> list[Run]:
     """The seeds of a group that ran past `last`, where its seed-mean curve ends: the plot
-    draws each one's own curve thin, so a leg run ahead of the others is not hidden."""
+    draws each one's own curve thin and the cell gives its last eval, so a leg run ahead of
+    the others is not hidden."""
     return [r for r in group.runs if len(group.runs) > 1 and r.episodes[-1] > last]
 
 
@@ -418,6 +419,8 @@ def cell_text(group: Group) -> str:
             hours = ("" if s.first_hours is None else
                      f", {'≈' if s.first_estimated else ''}{s.first_hours:.2f} h")
             text += f"; ≥{THRESHOLD} first @ {s.first:,} ep{hours}"
+        text += "".join(f"; seed {r.seed} on to {int(r.episodes[-1]):,} ep: {fmt(r.success[-1])}"
+                        for r in beyond_the_mean(group, s.episode))
     return text
 
 

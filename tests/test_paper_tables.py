@@ -75,6 +75,7 @@ def test_tables_from_a_synthetic_tree(pt, tree, capsys):
     # Seeds aligned on the last episode both reached (400): (1.0 + 0.9) / 2 ± 0.05.
     assert can.startswith("0.95 ± 0.05 @ 400 ep, 4.0K steps (**state**, 2 seeds)")
     assert "≥0.8 first @ 300 ep, ≈1.50 h" in can  # hours: mean of 2.0·3000/4000, 2.5·3000/5000
+    assert can.endswith("; seed 2 on to 500 ep: 1.00")  # its leg past 400 is not hidden
     assert all(c == "not run" for i, c in enumerate(psl) if i != cols.index("RS-Can"))
     assert row(t1, "**PSL** (paper)") == ["1.0 ± 0.0"] * 4 + [".98 ± .04", ".97 ± .02"]
     e2e = row(t1, "**E2E** (psl-ms)")[cols.index("RS-Can")]
