@@ -34,6 +34,7 @@ import os
 import re
 import shutil
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -575,6 +576,20 @@ camera's local one. In privileged state the global view's part is the task's who
 local view's the state framed by the plan's stage (`stage`) or by the hand (`local`)."""
 
 
+def e2e_pairs(groups: dict[tuple[str, str], Group], paired: bool
+              ) -> Iterator[tuple[str, Group, Group]]:
+    """(task, E2E, PSL) for each plain E2E group and the PSL group of its recipe that sees the
+    same observations or, `paired`, those `PAPER_PAIRING` gives it."""
+    for (task, name), e2e in sorted(groups.items()):
+        if e2e.method != "e2e" or not e2e.plain:
+            continue
+        rest = name.removeprefix(f"e2e-{e2e.obs}")
+        for obs in PAPER_PAIRING.get(e2e.obs, ()) if paired else (e2e.obs,):
+            psl = groups.get((task, f"psl-{obs}{rest}"))
+            if psl is not None:
+                yield task, e2e, psl
+
+
 def e2e_against_psl(e2e: Group, psl: Group) -> tuple[float, float, float] | None:
     """(env steps, E2E's seed-mean success, PSL's) at the last eval each logged within the env
     steps both reached; None where either has no eval within them."""
@@ -621,40 +636,28 @@ def goals(groups: dict[tuple[str, str], Group]) -> tuple[list[str], dict[str, in
                 f" (ran {episode:,} of {budget:,})" if r.episodes[-1] < budget else "")
             lines.append(f"| {task} | {paper:.2f} | {budget:,} | {g.name} seed {r.seed} | "
                          f"{fmt(mean)} | {episode:,} | {first} | {verdict} |")
-    lines += ["", "E2E and PSL with the same observations and agent, each at its last eval "
-              "within the env steps both reached (seed means).", "",
-              "| task | observations, agent | env steps | E2E | PSL | verdict |",
-              "|---|---|---|---|---|---|"]
-    e2e_groups = [(task, name, g) for (task, name), g in sorted(groups.items())
-                  if g.method == "e2e" and g.plain]
-    for task, name, e2e in e2e_groups:
-        psl = groups.get((task, "psl" + name.removeprefix("e2e")))
-        read = psl and e2e_against_psl(e2e, psl)
-        if not read:
-            continue
-        steps, e_mean, p_mean = read
-        below = e_mean < p_mean
-        counts["e2e_below" if below else "e2e_not_below"] += 1
-        lines.append(f"| {task} | {psl.label()} | {steps / 1e3:.1f}K | {fmt(e_mean)} | "
-                     f"{fmt(p_mean)} | {'**E2E below**' if below else 'E2E not below'} |")
-    lines += ["", "The paper's pairing: E2E on its global observation, PSL on a local one "
-              "(the wrist camera; in privileged state, the state framed by the stage or by the "
-              "hand), the same recipe, read as above.", "",
-              "| task | E2E sees | PSL sees | env steps | E2E | PSL | verdict |",
-              "|---|---|---|---|---|---|---|"]
-    for task, name, e2e in e2e_groups:
-        rest = name.removeprefix(f"e2e-{e2e.obs}")
-        for local in PAPER_PAIRING.get(e2e.obs, ()):
-            psl = groups.get((task, f"psl-{local}{rest}"))
-            read = psl and e2e_against_psl(e2e, psl)
-            if not read:
+    headers = {
+        False: ["E2E and PSL with the same observations and agent, each at its last eval within "
+                "the env steps both reached (seed means).", "",
+                "| task | observations, agent | env steps | E2E | PSL | verdict |",
+                "|---|---|---|---|---|---|"],
+        True: ["The paper's pairing: E2E on its global observation, PSL on a local one (the "
+               "wrist camera; in privileged state, the state framed by the stage or by the "
+               "hand), the same recipe, read as above.", "",
+               "| task | E2E sees | PSL sees | env steps | E2E | PSL | verdict |",
+               "|---|---|---|---|---|---|---|"]}
+    for paired, header in headers.items():
+        lines += ["", *header]
+        for task, e2e, psl in e2e_pairs(groups, paired):
+            read = e2e_against_psl(e2e, psl)
+            if read is None:
                 continue
             steps, e_mean, p_mean = read
             below = e_mean < p_mean
-            counts["e2e_below_paired" if below else "e2e_not_below_paired"] += 1
-            lines.append(f"| {task} | {e2e.label()} | {psl.label()} | {steps / 1e3:.1f}K | "
-                         f"{fmt(e_mean)} | {fmt(p_mean)} | "
-                         f"{'**E2E below**' if below else 'E2E not below'} |")
+            counts[("e2e_below" if below else "e2e_not_below") + ("_paired" * paired)] += 1
+            sees = f"{e2e.label()} | {psl.label()}" if paired else psl.label()
+            lines.append(f"| {task} | {sees} | {steps / 1e3:.1f}K | {fmt(e_mean)} | "
+                         f"{fmt(p_mean)} | {'**E2E below**' if below else 'E2E not below'} |")
     return lines + [""], counts
 
 
