@@ -208,5 +208,5 @@ train:
   video: false
   log_every: 1000
   torch_threads: 1
-resume: false
+resume: true
 out_dir: /root/psl-runs/PickPlaceCan/psl-stage-hidden256-qln/seed1
